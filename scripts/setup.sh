@@ -65,9 +65,16 @@ build_workspace() {
   fi
 }
 
+compile_kernels() {
+  # numba compiles the EKF's arithmetic on first use and caches it beside the source; doing it
+  # here keeps the first node or test from spending seconds on it (a no-op once cached).
+  "$VENV/bin/python" -c "from diffbot.estimation.ekf_math import compile_all; compile_all()"
+}
+
 install_apt
 install_venv
 build_workspace
+compile_kernels
 
 # The environment for what follows: ROS from the workspace, the venv's Python first.
 set +u

@@ -12,11 +12,10 @@ the theta derivatives eq 8 omits, the wheel speeds follow the command through a 
 rate times dt), dt comes from the stamps, innovations of angles are wrapped, the covariance update
 is Joseph's form, and each update is gated by its Mahalanobis distance.
 
-The arithmetic follows the structure of the model rather than full matrices: H is built once per
-set of quantities, S (1x1 or 2x2) is inverted in closed form, F and Q are written entry by entry
-where they differ from the identity and zero, and Joseph's form is multiplied out into two n x m
-products (Ekf.update). ``ekf_dense.DenseEkf`` computes the same with full matrices, as the
-original code did; test/test_bench.py holds the two together and docs/performance.md has the costs.
+The arithmetic (the model, the prediction, the update) is in ``ekf_math``, compiled with numba;
+this class keeps time, the measurement door and the counting. ``ekf_dense.DenseEkf`` computes the
+same with numpy matrices, as the original code did; test/test_bench.py holds the two together and
+docs/performance.md has the costs.
 """
 from __future__ import annotations
 
@@ -27,60 +26,14 @@ from typing import Optional
 
 import numpy as np
 
+from diffbot.estimation import ekf_math
 from diffbot.estimation.measurement import ANGULAR, Measurement
-from diffbot.kinematics import RobotGeometry, body_from_wheels, dsinc, sinc, wheels_from_body, wrap_angle
+from diffbot.kinematics import RobotGeometry, body_from_wheels, wheels_from_body
 from diffbot.types import BodyTwist, Estimate, Pose2D
 
-X, Y, TH, VR, VL, BG = range(6)
+X, Y, TH, VR, VL, BG = range(6)   # as ekf_math
 
-
-def _arc_step_partials(theta: float, ds: float, dtheta: float):
-    """``kinematics.arc_step`` and its partial derivatives (its arc_step_jacobians), as floats.
-
-    Returns the chord (m) and the cos and sin of the mean heading theta + dtheta / 2 (the arc
-    moves the position by chord times them), and G = d(x', y', theta')/d(ds, dtheta) as three
-    (d/d ds, d/d dtheta) pairs; d(x', y')/d theta = (-chord sin, chord cos).
-    """
-    half = 0.5 * dtheta
-    dchord_dds = sinc(half)
-    chord = ds * dchord_dds
-    heading = theta + half
-    c, s = math.cos(heading), math.sin(heading)
-    dchord_ddtheta = 0.5 * ds * dsinc(half)
-    return chord, c, s, ((dchord_dds * c, dchord_ddtheta * c - 0.5 * chord * s),
-                         (dchord_dds * s, dchord_ddtheta * s + 0.5 * chord * c),
-                         (0.0, 1.0))
-
-
-def _innovation_terms(S: list, y: list) -> Optional[tuple[list, float, list]]:
-    """For an innovation covariance S (m x m) and innovation y (m), as lists: X y, y^T X y and
-    the Joseph weight C = X + X^T - X S X^T (see Ekf.update), X the computed inverse of S.
-
-    Closed forms for 1x1 and 2x2 (what every sensor here sends), LAPACK beyond; None when S is
-    singular.
-    """
-    if len(S) == 1:
-        s, y0 = S[0][0], y[0]
-        if s == 0.0:
-            return None
-        x = 1.0 / s
-        return [x * y0], y0 * x * y0, [[x + x - x * s * x]]
-    if len(S) == 2:
-        (a, b), (c, d) = S
-        det = a * d - b * c
-        if det == 0.0:
-            return None
-        X = ((d / det, -b / det), (-c / det, a / det))
-        Xy = [X[0][0] * y[0] + X[0][1] * y[1], X[1][0] * y[0] + X[1][1] * y[1]]
-        XS = [(r0 * a + r1 * c, r0 * b + r1 * d) for r0, r1 in X]
-        C = [[X[i][j] + X[j][i] - (XS[i][0] * X[j][0] + XS[i][1] * X[j][1]) for j in (0, 1)] for i in (0, 1)]
-        return Xy, y[0] * Xy[0] + y[1] * Xy[1], C
-    try:
-        X = np.linalg.inv(S)
-    except np.linalg.LinAlgError:
-        return None
-    Xy = X @ np.asarray(y)
-    return Xy.tolist(), float(np.dot(y, Xy)), (X + X.T - X @ np.asarray(S) @ X.T).tolist()
+_REJECTION = {ekf_math.SINGULAR: 'singular', ekf_math.GATED: 'gate', ekf_math.NUMERIC: 'numeric'}
 
 
 @dataclass(frozen=True)
@@ -152,7 +105,8 @@ class Ekf:
         self.initial_pose = initial_pose
         self.n = 6 if config.use_gyro_bias else 5
         self.turn_track_width = geometry.track_width * config.track_width_multiplier   # m, W_eff
-        self._identity = np.eye(self.n)
+        self._model = np.array([self.turn_track_width, config.command_time_constant,        # MODEL_PARAMETERS
+                                config.wheel_slip_variance_per_metre, config.wheel_speed_noise, config.bias_random_walk])
         self._observations: dict = {}
         self.rejected: Counter = Counter()
         self.resets = 0
@@ -169,13 +123,18 @@ class Ekf:
                c.initial_speed_sigma, c.initial_speed_sigma, c.initial_bias_sigma][:self.n]
         self.P = np.diag(np.square(sig))
         self.t = t
-        self.u: Optional[tuple[float, float]] = None  # commanded (v_r, v_l), m/s
+        self._command = np.full(2, math.nan)          # commanded (v_r, v_l), m/s; NaN: none yet
         self.yaw_initialised = False
 
     def set_command(self, cmd: BodyTwist) -> None:
         """Take a body velocity command (cmd_vel) as the input u = (v_r, v_l) of paper eq 7."""
         if self.config.use_commands and math.isfinite(cmd.v) and math.isfinite(cmd.omega):
-            self.u = wheels_from_body(cmd.v, cmd.omega, self.geometry.track_width)
+            self._command = np.array(wheels_from_body(cmd.v, cmd.omega, self.geometry.track_width))
+
+    @property
+    def u(self) -> Optional[tuple[float, float]]:
+        """The input: commanded wheel speeds (v_r, v_l), m/s; None before the first command."""
+        return None if math.isnan(self._command[0]) else tuple(self._command.tolist())
 
     # ----------------------------------------------------------------- prediction
     def predict(self, t: float) -> None:
@@ -183,13 +142,9 @@ class Ekf:
         if self.t is None:
             self.t = t
             return
-        remaining = t - self.t
-        step = self.config.max_prediction_step
-        while remaining > 1e-12:
-            dt = min(step, remaining)
-            self._predict_step(dt)
-            remaining -= dt
-        self.t = max(self.t, t)
+        if t > self.t:
+            ekf_math.predict(self.x, self.P, t - self.t, self.config.max_prediction_step, self._command, self._model)
+            self.t = t
 
     def transition(self, x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The motion model over dt seconds: x_new = f(x, u), its Jacobian F = df/dx, and Q.
@@ -197,45 +152,9 @@ class Ekf:
         Pose: the exact arc driven by the wheel speeds (replaces eq 8). Wheel speeds: a first-order
         lag towards the command u with the speed loop's time constant (replaces eq 9's v + u), or
         constant when no command is known. Q: slip noise on each wheel's distance, mapped onto the
-        pose; random walks of the wheel speeds and the gyro bias.
-
-        F is the identity except for the pose rows (columns theta, v_r, v_l) and the wheel-speed
-        diagonal, so only those entries are written; the arithmetic is on floats (numpy's
-        per-call cost is larger than the work for a 6-state filter).
+        pose; random walks of the wheel speeds and the gyro bias. (ekf_math.transition.)
         """
-        c = self.config
-        W = self.turn_track_width
-        px, py, th, v_r, v_l = np.asarray(x, dtype=float)[:5].tolist()
-        d_r, d_l = v_r * dt, v_l * dt                   # wheel ground distances, m
-        ds, dth = 0.5 * (d_r + d_l), (d_r - d_l) / W    # (ds, dtheta) = M (d_r, d_l)
-        chord, cos_h, sin_h, g = _arc_step_partials(th, ds, dth)
-        new_x, new_y, new_th = px + chord * cos_h, py + chord * sin_h, th + dth   # kinematics.arc_step
-        # d(pose)/d(d_r, d_l) = G M, times dt for d/d(v_r, v_l)
-        gm = [(0.5 * g_ds + g_dth / W, 0.5 * g_ds - g_dth / W) for g_ds, g_dth in g]
-        F = self._identity.copy()
-        F[X, TH] = -chord * sin_h                       # the theta column eq 8 omits
-        F[Y, TH] = chord * cos_h
-        for row, (dr, dl) in zip((X, Y, TH), gm):
-            F[row, VR], F[row, VL] = dr * dt, dl * dt
-        if self.u is not None:
-            a = math.exp(-dt / c.command_time_constant)
-            v_r, v_l = self.u[0] + (v_r - self.u[0]) * a, self.u[1] + (v_l - self.u[1]) * a
-            F[VR, VR] = F[VL, VL] = a
-        x_new = np.array([new_x, new_y, new_th, v_r, v_l] + ([float(x[BG])] if self.n == 6 else []))
-        Q = np.zeros((self.n, self.n))
-        slip_r, slip_l = c.wheel_slip_variance_per_metre * abs(d_r), c.wheel_slip_variance_per_metre * abs(d_l)
-        for i, (ri, li) in enumerate(gm):                # Q_pose = GM diag(slip) GM^T
-            for j, (rj, lj) in enumerate(gm):
-                Q[i, j] = ri * rj * slip_r + li * lj * slip_l
-        Q[VR, VR] = Q[VL, VL] = c.wheel_speed_noise * dt
-        if self.n == 6:
-            Q[BG, BG] = c.bias_random_walk * dt
-        return x_new, F, Q
-
-    def _predict_step(self, dt: float) -> None:
-        self.x, F, Q = self.transition(self.x, dt)
-        self.P = np.dot(np.dot(F, self.P), F.T) + Q
-        self.t += dt
+        return ekf_math.transition(np.asarray(x, dtype=float), float(dt), self._command, self._model)
 
     # ----------------------------------------------------------------- the measurement door
     def observation_row(self, quantity: str) -> np.ndarray:
@@ -260,56 +179,31 @@ class Ekf:
             raise ValueError(f'unknown quantity {quantity!r}')
         return h
 
-    def _observation(self, quantities: tuple) -> tuple[np.ndarray, np.ndarray, tuple]:
-        """H (m, n), H^T (n, m, contiguous) and the indices of the angular quantities, for a tuple
-        of quantities; built once per tuple (every quantity is linear in the state, so H is
-        constant)."""
+    def _observation(self, quantities: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """H (m, n) and the mask of the angular quantities, for a tuple of quantities; built once
+        per tuple (every quantity is linear in the state, so H is constant)."""
         obs = self._observations.get(quantities)
         if obs is None:
-            H = np.array([self.observation_row(q) for q in quantities])
-            obs = H, np.ascontiguousarray(H.T), tuple(i for i, q in enumerate(quantities) if q in ANGULAR)
+            obs = (np.array([self.observation_row(q) for q in quantities]),
+                   np.array([q in ANGULAR for q in quantities]))
             self._observations[quantities] = obs
         return obs
 
     def update(self, m: Measurement) -> bool:
         """Fuse one measurement; return False (and count why) when it is rejected.
 
-        The textbook update: innovation y = z - H x (angles wrapped), S = H P H^T + R, gate on
-        y^T S^-1 y, K = P H^T S^-1, x <- x + K y, Joseph's form for P. Every sensor here sends
-        one or two quantities, so S is inverted in closed form.
+        The textbook update (ekf_math.fuse): innovation y = z - H x (angles wrapped),
+        S = H P H^T + R, gate on y^T S^-1 y, K = P H^T S^-1, x <- x + K y, Joseph's form for P.
         """
         if not self._advance_to(m):
             return False
         if 'yaw' in m.quantities and not self.yaw_initialised:
             self._initialise_yaw(m)
-        H, Ht, angular = self._observation(m.quantities)
-        U = np.dot(self.P, Ht)                            # P H^T, (n, m)
-        y = (m.z - np.dot(H, self.x)).tolist()            # innovation (eq 10), m floats
-        for i in angular:
-            y[i] = wrap_angle(y[i])
-        S = (np.dot(H, U) + m.R).tolist()                 # H P H^T + R, m x m floats
-        terms = _innovation_terms(S, y)
-        if terms is None:
-            self.rejected[f'{m.source}/singular'] += 1
+        H, angular = self._observation(m.quantities)
+        outcome = ekf_math.fuse(self.x, self.P, H, m.z, m.R, angular, self.config.gate_sigma)
+        if outcome != ekf_math.FUSED:
+            self.rejected[f'{m.source}/{_REJECTION[outcome]}'] += 1
             return False
-        Xy, d2, C = terms                                 # S^-1 y, squared Mahalanobis distance
-        gate = self.config.gate_sigma
-        if gate > 0 and d2 > gate * gate:
-            self.rejected[f'{m.source}/gate'] += 1
-            return False
-        # Gain K = P H^T S^-1 = U S^-1, so x <- x + U (S^-1 y). Joseph's form with this gain,
-        # (I - K H) P (I - K H)^T + K R K^T, multiplied out with U = P H^T and S = H U + R, is
-        # exactly P - U C U^T with C = X + X^T - X S X^T for the computed inverse X of S: an
-        # error dX in it only enters as -dX S dX^T (second order), which is the Joseph form's
-        # point; C is m x m, so the covariance update is two n x m products.
-        x_new = self.x + np.dot(U, Xy)
-        P_new = self.P - np.dot(np.dot(U, C), U.T)
-        P_new += P_new.T                                  # symmetrise what rounding left
-        P_new *= 0.5
-        if not (all(map(math.isfinite, x_new.tolist())) and np.isfinite(P_new).all()):
-            self.rejected[f'{m.source}/numeric'] += 1
-            return False
-        self.x, self.P = x_new, P_new
         self.updates += 1
         return True
 
@@ -344,13 +238,14 @@ class Ekf:
         px, py, th, v_r, v_l = self.x[:5].tolist()
         W = self.turn_track_width
         v, omega = body_from_wheels(v_r, v_l, W)
-        (rr, rl), (lr, ll) = self.P[VR:VL + 1, VR:VL + 1].tolist()
+        P = self.P
+        (rr, rl), (lr, ll) = P[VR:VL + 1, VR:VL + 1].tolist()
         # J P_wheels J^T with J = d(v, omega)/d(v_r, v_l) = [[1/2, 1/2], [1/W, -1/W]]
         var_v = 0.25 * (rr + rl + lr + ll)
         cov_v_omega = 0.5 * (rr - rl + lr - ll) / W
         var_omega = (rr - rl - lr + ll) / (W * W)
         return Estimate(stamp=self.t if self.t is not None else 0.0, x=px, y=py, theta=th, v=v, omega=omega,
-                        pose_cov=self.P[:3, :3].copy(),
+                        pose_cov=P[:3, :3].copy(),
                         twist_cov=np.array([[var_v, cov_v_omega], [cov_v_omega, var_omega]]),
                         source=self.name)
 

@@ -47,10 +47,17 @@ class DenseEkf(Ekf):
             Q[BG, BG] = c.bias_random_walk * dt
         return x_new, F, Q
 
-    def _predict_step(self, dt: float) -> None:
-        self.x, F, Q = self.transition(self.x, dt)
-        self.P = F @ self.P @ F.T + Q
-        self.t += dt
+    def predict(self, t: float) -> None:
+        if self.t is None:
+            self.t = t
+            return
+        remaining = t - self.t
+        while remaining > 1e-12:
+            dt = min(self.config.max_prediction_step, remaining)
+            self.x, F, Q = self.transition(self.x, dt)
+            self.P = F @ self.P @ F.T + Q
+            remaining -= dt
+        self.t = max(self.t, t)
 
     def update(self, m: Measurement) -> bool:
         if not self._advance_to(m):

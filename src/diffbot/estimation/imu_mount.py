@@ -23,7 +23,7 @@ class MountConfig:
     roll: float = 0.0
 
 
-_WORLD_Z = np.array([0.0, 0.0, 1.0])
+_WORLD_Z = (0.0, 0.0, 1.0)
 
 
 def parse_mount(text: str) -> MountConfig:
@@ -44,7 +44,7 @@ class ImuMount:
         self.config = mount
         self.rotation = Rotation.from_euler('ZYX', [mount.yaw, mount.pitch, mount.roll])
         self._R = self.rotation.as_matrix()      # base_link <- imu_link
-        self._z_row = self._R[2]                 # base z component of an imu-frame vector
+        self._z_row = tuple(self._R[2].tolist())  # base z component of an imu-frame vector
 
     @classmethod
     def from_quaternion(cls, q_xyzw) -> 'ImuMount':
@@ -59,8 +59,9 @@ class ImuMount:
         frame, R_world_base = R_world_imu @ R^T. Variances are rotated the same way; NaN when the
         sample gives none (covariance missing, all zero, or marked unknown with -1).
         """
-        w = np.asarray(sample.angular_velocity, dtype=float)
-        yaw_rate = float(self._z_row @ w)
+        wx, wy, wz = np.asarray(sample.angular_velocity, dtype=float).tolist()
+        rx, ry, rz = self._z_row
+        yaw_rate = rx * wx + ry * wy + rz * wz
         rate_var = _rotated_variance(sample.angular_velocity_cov, self._z_row)
         yaw = yaw_var = math.nan
         if sample.orientation is not None:
@@ -78,8 +79,10 @@ def _rotated_variance(cov, row) -> float:
     """Variance of row @ e for a 3x3 covariance of e; NaN when cov is missing or not usable."""
     if cov is None:
         return math.nan
-    cov = np.asarray(cov, dtype=float).reshape(3, 3)
-    if not np.all(np.isfinite(cov)) or cov[0, 0] < 0:
+    c = np.asarray(cov, dtype=float).ravel().tolist()
+    if len(c) != 9 or not all(map(math.isfinite, c)) or c[0] < 0:
         return math.nan
-    var = float(row @ cov @ row)
+    r0, r1, r2 = row
+    var = (r0 * (r0 * c[0] + r1 * c[1] + r2 * c[2]) + r1 * (r0 * c[3] + r1 * c[4] + r2 * c[5])
+           + r2 * (r0 * c[6] + r1 * c[7] + r2 * c[8]))
     return var if var > 0 else math.nan

@@ -23,6 +23,8 @@ QUANTITIES = {
 #: Quantities that are angles: their innovations are wrapped to (-pi, pi].
 ANGULAR = frozenset({'yaw'})
 
+_KNOWN = frozenset(QUANTITIES)
+
 
 class MeasurementError(ValueError):
     """A measurement is malformed (unknown quantity, wrong shapes, non-finite values)."""
@@ -47,16 +49,17 @@ class Measurement:
         R = np.asarray(self.R, dtype=float).reshape(z.size, z.size)
         object.__setattr__(self, 'z', z)
         object.__setattr__(self, 'R', R)
-        object.__setattr__(self, 'quantities', tuple(self.quantities))
-        unknown = [q for q in self.quantities if q not in QUANTITIES]
-        if unknown:
+        if type(self.quantities) is not tuple:
+            object.__setattr__(self, 'quantities', tuple(self.quantities))
+        if not _KNOWN.issuperset(self.quantities):
+            unknown = [q for q in self.quantities if q not in QUANTITIES]
             raise MeasurementError(f'{self.source}: unknown quantity {unknown[0]!r}')
         if len(self.quantities) != z.size:
             raise MeasurementError(f'{self.source}: {len(self.quantities)} quantities, {z.size} values')
-        if not (math.isfinite(self.stamp) and all(map(math.isfinite, z.tolist()))
-                and all(map(math.isfinite, R.ravel().tolist()))):
+        values = R.ravel().tolist()
+        if not (math.isfinite(self.stamp) and all(map(math.isfinite, z.tolist())) and all(map(math.isfinite, values))):
             raise MeasurementError(f'{self.source}: non-finite value')
-        if not _symmetric_positive_definite(R):
+        if not _symmetric_positive_definite(R, values):
             raise MeasurementError(f'{self.source}: covariance is not symmetric positive definite')
 
     @property
@@ -65,13 +68,13 @@ class Measurement:
         return np.array([q in ANGULAR for q in self.quantities])
 
 
-def _symmetric_positive_definite(R: np.ndarray) -> bool:
+def _symmetric_positive_definite(R: np.ndarray, values: list) -> bool:
     """np.allclose(R, R.T) and every eigenvalue (of the lower triangle, as eigvalsh) positive;
-    closed forms for the 1x1 and 2x2 that every sensor sends."""
+    closed forms for the 1x1 and 2x2 that every sensor sends. values: R's elements, row by row."""
     if len(R) == 1:
-        return bool(R[0, 0] > 0.0)
+        return values[0] > 0.0
     if len(R) == 2:
-        (a, b), (c, d) = R.tolist()
+        a, b, c, d = values
         close = abs(b - c) <= 1e-8 + 1e-5 * abs(c) and abs(c - b) <= 1e-8 + 1e-5 * abs(b)
         return close and a > 0.0 and a * d - c * c > 0.0
     return bool(np.allclose(R, R.T) and not np.any(np.linalg.eigvalsh(R) <= 0.0))

@@ -131,7 +131,7 @@ class Pipeline:
         if not all(map(math.isfinite, values)):
             self.stats.rejected[f'{kind}/non_finite'] += 1
             return False
-        if any(abs(v) > bound for v in values):
+        if max(map(abs, values)) > bound:
             self.stats.rejected[f'{kind}/out_of_range'] += 1
             return False
         if self._last_stamp is not None and stamp < self._last_stamp - self.clock_jump_back:

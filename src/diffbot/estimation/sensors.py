@@ -6,7 +6,7 @@ selection). A sensor's own covariance is used when it is valid; otherwise the co
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Optional
 
 import numpy as np
@@ -61,25 +61,40 @@ OFFERED = {
 }
 
 
-def _select(name: str, settings: SensorSettings, values: dict, variances: dict, stamp: float
-            ) -> Optional[Measurement]:
-    """Build the measurement of the fused quantities; None when nothing is fused."""
+@dataclass(frozen=True)
+class _Selection:
+    """What is fused of one sensor: the quantities, their positions among those it offers, and
+    their fallback variances."""
+    source: str
+    quantities: tuple
+    positions: tuple
+    fallback: tuple
+    use_message_covariance: bool
+
+    def measurement(self, stamp: float, values, variances=None) -> Measurement:
+        """The measurement of the fused quantities from all offered ``values`` (and the message's
+        ``variances`` of them, used where valid when the settings say so)."""
+        z, r = [], []
+        for i, fallback in zip(self.positions, self.fallback):
+            var = variances[i] if variances is not None and self.use_message_covariance else math.nan
+            z.append(values[i])
+            r.append(var if math.isfinite(var) and var > 0 else fallback)
+        R = np.array([r]) if len(r) == 1 else np.diag(r)
+        return Measurement(stamp, self.source, self.quantities, np.array(z), R)
+
+
+def _selection(name: str, settings: SensorSettings) -> Optional[_Selection]:
+    """The selection ``settings`` make of sensor ``name``'s quantities; None when nothing is fused."""
     offered = OFFERED[name]
     unknown = [q for q in settings.fuse if q not in offered]
     if unknown:
         raise ValueError(f'sensors.{name}.fuse: {unknown[0]!r} is not offered (offered: {offered})')
-    fused = [q for q in offered if q in settings.fuse]
-    if not fused:
+    positions = tuple(i for i, q in enumerate(offered) if q in settings.fuse)
+    if not positions:
         return None
-    z, r = [], []
-    for q in fused:
-        fallback = settings.variance[offered.index(q)] if len(settings.variance) > offered.index(q) else 1e-3
-        var = variances.get(q, math.nan)
-        if not settings.use_message_covariance or not (math.isfinite(var) and var > 0):
-            var = fallback
-        z.append(values[q])
-        r.append(var)
-    return Measurement(stamp, name, tuple(fused), np.array(z), np.diag(r))
+    fallback = tuple(settings.variance[i] if len(settings.variance) > i else 1e-3 for i in positions)
+    return _Selection(name, tuple(offered[i] for i in positions), positions, fallback,
+                      settings.use_message_covariance)
 
 
 class SensorModels:
@@ -91,6 +106,14 @@ class SensorModels:
         self.config = config
         self.turn_track_width = turn_track_width or geometry.track_width   # m, for omega
         self._still_readings = 0
+        # encoders: their variances are computed per reading (the configured ones are a floor)
+        self._encoders = _selection('encoders', replace(config.encoders, use_message_covariance=True))
+        self._encoder_floor = tuple(config.encoders.variance) + (1e-3,) * (4 - len(config.encoders.variance))
+        self._standstill = _selection('encoders', SensorSettings(('v_right', 'v_left'), (config.standstill_variance,) * 2,
+                                                                 use_message_covariance=False))
+        self._gyro = _selection('gyro', config.gyro)
+        self._imu_orientation = _selection('imu_orientation', config.imu_orientation)
+        self._odometry = _selection('odometry', config.odometry)
 
     def encoders(self, m: WheelMotion) -> Optional[Measurement]:
         """Mean wheel speeds over the interval (paper eq 11 observes the wheel-speed states)."""
@@ -100,31 +123,26 @@ class SensorModels:
         self._still_readings = 0 if moved else self._still_readings + 1
         W = self.turn_track_width
         v, omega = body_from_wheels(m.v_right, m.v_left, W)
-        values = {'v_right': m.v_right, 'v_left': m.v_left, 'v': v, 'omega': omega}
+        values = (m.v_right, m.v_left, v, omega)
         if self._still_readings >= c.standstill_readings:
-            fuse = ('v_right', 'v_left')
-            variance = (c.standstill_variance,) * 2
-        else:
-            fuse = c.encoders.fuse
-            wheel = (self.geometry.metres_per_count / m.dt) ** 2 / 6.0     # per wheel, m^2/s^2
-            scrub = (c.turn_slip_fraction * 0.5 * (m.v_right - m.v_left)) ** 2    # per wheel
-            floor = c.encoders.variance
-            variance = (wheel + scrub + floor[0], wheel + scrub + floor[1], wheel / 2 + floor[2],
-                        2 * (wheel + scrub) / W ** 2 + floor[3])
-        settings = SensorSettings(fuse, variance, use_message_covariance=False)
-        return _select('encoders', settings, values, {}, m.stamp)
+            return self._standstill.measurement(m.stamp, values)
+        if self._encoders is None:
+            return None
+        wheel = (self.geometry.metres_per_count / m.dt) ** 2 / 6.0     # per wheel, m^2/s^2
+        scrub = (c.turn_slip_fraction * 0.5 * (m.v_right - m.v_left)) ** 2    # per wheel
+        floor = self._encoder_floor
+        variances = (wheel + scrub + floor[0], wheel + scrub + floor[1], wheel / 2 + floor[2],
+                     2 * (wheel + scrub) / W ** 2 + floor[3])
+        return self._encoders.measurement(m.stamp, values, variances)
 
     def gyro(self, r: YawReading) -> Optional[Measurement]:
-        return _select('gyro', self.config.gyro, {'yaw_rate': r.yaw_rate},
-                       {'yaw_rate': r.yaw_rate_var}, r.stamp)
+        return self._gyro and self._gyro.measurement(r.stamp, (r.yaw_rate,), (r.yaw_rate_var,))
 
     def imu_orientation(self, r: YawReading) -> Optional[Measurement]:
-        if not r.has_yaw:
+        if self._imu_orientation is None or not r.has_yaw:
             return None
-        return _select('imu_orientation', self.config.imu_orientation, {'yaw': r.yaw},
-                       {'yaw': r.yaw_var}, r.stamp)
+        return self._imu_orientation.measurement(r.stamp, (r.yaw,), (r.yaw_var,))
 
     def odometry(self, t: BodyTwist) -> Optional[Measurement]:
-        cov = t.cov if t.cov is not None else np.full((2, 2), math.nan)
-        return _select('odometry', self.config.odometry, {'v': t.v, 'omega': t.omega},
-                       {'v': cov[0, 0], 'omega': cov[1, 1]}, t.stamp)
+        cov = (t.cov[0, 0], t.cov[1, 1]) if t.cov is not None else None
+        return self._odometry and self._odometry.measurement(t.stamp, (t.v, t.omega), cov)
