@@ -131,7 +131,7 @@ class OrderedInput:
                 if kind == 'cmd_vel':
                     p.command(item)
                     continue
-                estimate = {'wheels': p.wheels, 'imu': p.imu, 'odometry': p.odometry}[kind](item)
+                estimate = getattr(p, kind)(item)      # Pipeline.wheels, .imu or .odometry
                 if estimate is not None:
                     out.append((p.name, estimate))
         return out
