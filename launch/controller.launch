@@ -12,6 +12,9 @@
      record:=true bag:=FILE          rosbag record of the plant's topics and both estimates
      sim:=true                       the plant is simulated: use /clock (use_sim_time)
      exit_when_done:=true            end the whole launch once the trajectory is done
+     cmd_vel_stamped:=false          do not also publish each computed command on
+                                     /robot_controller/cmd_vel_stamped (geometry_msgs/
+                                     TwistStamped, stamped with its estimate's stamp)
      respawn:=true                   start the controller again when it dies (it resumes the
                                      run from its saved progress); the launch then does not end
                                      by itself. The trajectory node is always restarted; the
@@ -28,6 +31,7 @@
   <arg name="exit_when_done" default="false"/>
   <arg name="bag" default="$(eval optenv('ROS_HOME', env('HOME') + '/.ros') + '/diffbot.bag')"/>
   <arg name="respawn" default="false"/>
+  <arg name="cmd_vel_stamped" default="true"/>
   <arg name="sim" default="false"/>
   <arg name="use_sim_time" default="$(arg sim)"/>
   <!-- false when another launch file of the same roslaunch (sim.launch) loaded them already -->
@@ -57,6 +61,7 @@
       <param name="controller" value="$(arg controller)"/>
       <param name="pose_source" value="$(arg estimator)"/>
       <param name="exit_when_done" value="$(arg exit_when_done)"/>
+      <param name="cmd_vel_stamped" value="$(eval 'cmd_vel_stamped' if cmd_vel_stamped else '')" type="str"/>
       <remap from="/robot_pose_estimated" to="/robot_pose_ekf" if="$(eval estimator == 'ekf')"/>
     </node>
   </group>

@@ -121,7 +121,8 @@ class BenchSize:
     """How much each benchmark does. runs: repetitions of each figure. ekf_steps: filter steps
     per run. controller_steps: control steps per run. replay_duration: s of generated bag.
     sim_duration: s of the paper scenario (None: the scenario's own). compare_samples: closed-loop
-    runs of the compare suite timed to estimate the whole suite."""
+    runs of the compare suite timed to estimate the whole suite. ros_duration: s of wall time
+    the ROS nodes are measured over; latency_duration: s of wall time of latencies."""
     runs: int
     ekf_steps: int
     controller_steps: int
@@ -130,12 +131,16 @@ class BenchSize:
     sim_runs: int
     sim_duration: float | None
     compare_samples: int
+    ros_duration: float
+    latency_duration: float
 
 
 FULL = BenchSize(runs=15, ekf_steps=400, controller_steps=100, replay_duration=1800.0, replay_runs=2,
-                 sim_runs=3, sim_duration=None, compare_samples=8)
+                 sim_runs=3, sim_duration=None, compare_samples=8, ros_duration=60.0,
+                 latency_duration=60.0)
 QUICK = BenchSize(runs=3, ekf_steps=30, controller_steps=5, replay_duration=4.0, replay_runs=1,
-                  sim_runs=1, sim_duration=2.0, compare_samples=1)
+                  sim_runs=1, sim_duration=2.0, compare_samples=1, ros_duration=3.0,
+                  latency_duration=3.0)
 
 
 @dataclass
@@ -457,8 +462,18 @@ def _recorded_compare_minutes(path: Path):
     return float(m.group(1)) / 60.0 if m else None
 
 
+# --------------------------------------------------------------------------- the ROS graph
+def bench_ros_graph(size: BenchSize) -> tuple[list, list]:
+    """Sections 'ROS nodes' (CPU share and RSS of each node of the running simulation) and
+    'Latency' (sensor stamp -> estimate -> /cmd_vel over loopback), from one run of the graph
+    (diffbot.ros.bench_graph)."""
+    from diffbot.ros.bench_graph import bench_ros_graph as measure
+    return measure(size.ros_duration, size.latency_duration)
+
+
 # --------------------------------------------------------------------------- report
-SECTIONS = (bench_ekf, bench_controllers, bench_replay, bench_closed_loop, bench_compare)
+SECTIONS = (bench_ekf, bench_controllers, bench_replay, bench_closed_loop, bench_compare,
+            bench_ros_graph)
 
 
 def run_bench(size: BenchSize = FULL, folder: Path | None = None, progress=None) -> tuple[list, list]:

@@ -7,7 +7,9 @@ Private parameters: ``~controller`` (lqr | lqr_paper | pid | pure_pursuit); ``~p
 (ekf | dead_reckoning: the launch file's estimator argument, checked and logged; the topic itself
 is chosen by the remap); ``~exit_when_done`` (bool): once the run is over, hold zero for
 EXIT_HOLD seconds and end the node, which ends a launch where the node is required (the demo and
-the tests record a bag of one run that way).
+the tests record a bag of one run that way); ``~cmd_vel_stamped`` (topic name, '' off;
+controller.launch sets cmd_vel_stamped, in the node's namespace /robot_controller/cmd_vel_stamped,
+unless its argument cmd_vel_stamped:=false): see below.
 Configuration: /diffbot/control (ControlConfig: rate, limits, goal), /diffbot/trajectory, /diffbot/robot,
 /diffbot/ros (topics, frames, ``controller`` section), /diffbot/diagnostics (the pose input's
 thresholds, the clock stall time).
@@ -15,6 +17,11 @@ Subscribes: the pose topic (nav_msgs/Odometry in odom).
 Publishes, every control period (ROS time, so /clock under use_sim_time):
   cmd_vel          geometry_msgs/Twist, the body velocity command (zero while holding, and
                    after the end)
+  cmd_vel_stamped  (when ~cmd_vel_stamped is set) geometry_msgs/TwistStamped in base_link: each
+                   command computed from an estimate, the same twist as on cmd_vel, published
+                   right after it, stamped with the stamp of the estimate it was computed from
+                   (so a latency or a bag can tell which estimate made which command); the
+                   zeros of holding and after the end use no estimate and are not on it
   tracking_error   geometry_msgs/Vector3Stamped: x along-track, y cross-track (m, left positive),
                    z heading error (rad), against the forward-only closest path point
   reference_pose   geometry_msgs/PoseStamped in world, the point the controller tracks
@@ -60,7 +67,7 @@ from collections import deque
 from typing import Optional
 
 import rospy
-from geometry_msgs.msg import PoseStamped, Twist, Vector3Stamped
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
 from std_msgs.msg import String
 
@@ -122,6 +129,8 @@ class ControllerNode:
         self._announce = 0                       # announcements of /cmd_vel still to make
         q = self.config.queue_size
         self.cmd_pub = publisher(ros.topics.cmd_vel, Twist, queue_size=q)
+        stamped_topic = params.private('cmd_vel_stamped', '', str)
+        self.stamped_pub = publisher(stamped_topic, TwistStamped, queue_size=q) if stamped_topic else None
         self.error_pub = publisher(ros.topics.tracking_error, Vector3Stamped, queue_size=q)
         self.reference_pub = publisher(ros.topics.reference_pose, PoseStamped, queue_size=q)
         self.path_pub = publisher(ros.topics.driven_path, Path, queue_size=2)
@@ -199,7 +208,10 @@ class ControllerNode:
         except Exception as exc:   # a failing control law must not leave a stale command behind
             rospy.logerr_throttle(5.0, f'{self.name} step failed: {exc!r}')
             return self._hold(now, f'error: {self.name} step failed ({exc})')
-        self.cmd_pub.publish(convert.twist_from_body_twist(out.cmd))
+        twist = convert.twist_from_body_twist(out.cmd)
+        self.cmd_pub.publish(twist)
+        if self.stamped_pub is not None:
+            self._publish_stamped(twist, est.stamp)
         error = out.closest.error_of(world_est.x, world_est.y, world_est.theta)
         self.error_pub.publish(convert.tracking_error_msg(error, now))
         self.reference_pub.publish(convert.pose_stamped_from_reference(out.reference, now,
@@ -210,6 +222,12 @@ class ControllerNode:
             self._set_status(f'done: {out.reason}')
         else:
             self._set_status('running')
+
+    def _publish_stamped(self, twist: Twist, estimate_stamp: float) -> None:
+        msg = TwistStamped(twist=twist)
+        msg.header.stamp = convert.sec_to_stamp(estimate_stamp)
+        msg.header.frame_id = self.frames.base_link
+        self.stamped_pub.publish(msg)
 
     def _new_run(self, now: float) -> None:
         """The clock jumped back (a restarted simulation): the trajectory from its start."""
