@@ -66,6 +66,50 @@ def test_a_control_step_solves_no_riccati_equation(monkeypatch):
     assert len(run.outputs) == 60
 
 
+def test_a_control_step_evaluates_no_scipy_spline(monkeypatch):
+    """The per-step trajectory queries run on the splines' pieces as floats (test_trajectory
+    checks them against scipy); scipy's evaluation costs about 10 us a call on a scalar."""
+    from scipy.interpolate import CubicSpline
+    trajectory = load_trajectory('paper')
+    controller = make_controller('lqr')
+
+    def refuse(*args, **kwargs):
+        raise AssertionError('a scipy spline evaluated during a control step')
+
+    monkeypatch.setattr(CubicSpline, '__call__', refuse)
+    run = simulate(controller, trajectory, duration=3.0)
+    assert len(run.outputs) == 60
+
+
+def bilinear_gain_on_the_arrays(schedule, v_r, kappa):
+    """The schedule's K at (v_r, kappa) by numpy indexing, clamped to the grid."""
+    def cell(grid, value):
+        value = min(max(value, grid[0]), grid[-1])
+        i = min(int(np.searchsorted(grid, value, side='right')) - 1, len(grid) - 2)
+        return i, (value - grid[i]) / (grid[i + 1] - grid[i])
+    (i, a), (j, b) = cell(schedule.speeds, v_r), cell(schedule.curvatures, kappa)
+    K = schedule.K
+    return ((1 - a) * ((1 - b) * K[i, j] + b * K[i, j + 1])
+            + a * ((1 - b) * K[i + 1, j] + b * K[i + 1, j + 1]))
+
+
+def test_gain_lookup_and_feedback_on_floats_equal_the_array_arithmetic():
+    """Inside the grid, on its nodes and beyond its edges (clamped): the gain equals the
+    bilinear interpolation on the arrays and the feedback equals -K e, to rounding."""
+    config = LqrConfig()
+    schedule = gain_schedule(config, DT)
+    rng = np.random.default_rng(8)
+    nodes = [(v, k) for v in schedule.speeds.tolist() for k in schedule.curvatures.tolist()]
+    anywhere = zip(rng.uniform(-0.1, config.speed_max + 0.1, 300).tolist(),
+                   rng.uniform(-1.3, 1.3, 300) * config.curvature_max)
+    for v_r, kappa in nodes + list(anywhere):
+        K = bilinear_gain_on_the_arrays(schedule, v_r, kappa)
+        assert schedule.gain(v_r, kappa) == pytest.approx(K, rel=1e-12, abs=1e-12)
+        e = rng.normal(0.0, [0.05, 0.05, 0.3])
+        assert schedule.feedback(v_r, kappa, tuple(e.tolist())) == pytest.approx(
+            -K @ e, rel=1e-12, abs=1e-12)
+
+
 def test_lqr_removes_a_10_cm_lateral_offset_within_3_s():
     run = simulate(make_controller('lqr'), load_trajectory('straight'), Pose2D(0.0, 0.1, 0.0),
                    duration=6.0)

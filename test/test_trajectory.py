@@ -4,10 +4,13 @@ import math
 import numpy as np
 import pytest
 
+from scipy.interpolate import CubicSpline
+
 from diffbot.config import ConfigError
-from diffbot.kinematics import wrap_angle
-from diffbot.trajectory import (PAPER_WAYPOINTS, ProgressTracker, SpeedProfile, Trajectory,
-                                load_trajectory, load_trajectory_config, parse_waypoints)
+from diffbot.kinematics import wrap_angle, wrap_angle_float
+from diffbot.trajectory import (PAPER_WAYPOINTS, PiecewiseCubic, ProgressTracker, SpeedProfile,
+                                Trajectory, interp, load_trajectory, load_trajectory_config,
+                                parse_waypoints)
 
 
 def circle(radius, count=16, clockwise=False):
@@ -202,3 +205,87 @@ def test_unknown_trajectory_and_bad_keys_are_named(tmp_path):
     bad.write_text('waypoints: [[0, 0], [1, 0, 2]]\n')
     with pytest.raises(ConfigError, match='pair'):
         load_trajectory(bad)
+
+
+# The scalar queries (one arc length per call, as the controllers ask) evaluate the splines'
+# pieces and the tables on Python floats; they must give what scipy's and numpy's evaluation of
+# the same pieces and tables gives, to rounding, at the ends and beyond them too.
+TIGHT = 1e-12
+
+
+def close_to(expected, got):
+    return abs(got - expected) <= TIGHT * max(1.0, abs(expected))
+
+
+def queries_around(breaks, rng, count=400):
+    """Random points over the breakpoints' span and half a span beyond each end, the
+    breakpoints themselves, the ends and points an ulp inside and outside them."""
+    start, end = breaks[0], breaks[-1]
+    span = end - start
+    return np.concatenate([rng.uniform(start - 0.5 * span, end + 0.5 * span, count), breaks,
+                           [start, end, np.nextafter(start, -np.inf), np.nextafter(end, np.inf),
+                            np.nextafter(start, np.inf), np.nextafter(end, -np.inf)]]).tolist()
+
+
+@pytest.mark.parametrize('bc_type', ['not-a-knot', 'natural', 'clamped', 'periodic'])
+def test_piecewise_cubic_equals_scipy_on_and_beyond_the_pieces(bc_type):
+    rng = np.random.default_rng(11)
+    u = np.concatenate([[0.0], np.cumsum(rng.uniform(0.1, 1.0, 9))])
+    values = rng.normal(size=(10, 2))
+    if bc_type == 'periodic':
+        values[-1] = values[0]
+    spline = CubicSpline(u, values, bc_type=bc_type)
+    coordinates = [PiecewiseCubic(spline, 0), PiecewiseCubic(spline, 1)]
+    for q in queries_around(u, rng):
+        expected = [spline(q, nu) for nu in (0, 1, 2)]
+        for dim, coordinate in enumerate(coordinates):
+            got = coordinate.with_derivatives(q)
+            for nu in (0, 1, 2):
+                assert close_to(expected[nu][dim], got[nu]), (bc_type, q, dim, nu)
+            assert coordinate(q) == got[0]
+
+
+def test_piecewise_cubic_of_a_one_dimensional_spline_equals_scipy_and_passes_nan_through():
+    spline = CubicSpline([0.0, 1.0, 3.0, 4.0], [0.0, 2.0, -1.0, 0.5])
+    cubic = PiecewiseCubic(spline)
+    for q in queries_around(spline.x, np.random.default_rng(2)):
+        assert close_to(float(spline(q)), cubic(q))
+    assert math.isnan(cubic(math.nan))
+    assert all(math.isnan(value) for value in cubic.with_derivatives(math.nan))
+
+
+def test_scalar_interp_equals_numpys_inside_at_and_beyond_the_ends():
+    rng = np.random.default_rng(5)
+    xs = np.cumsum(rng.uniform(0.01, 1.0, 50))
+    ys = rng.normal(size=50)
+    for x in queries_around(xs, rng) + [-math.inf, math.inf]:
+        assert close_to(float(np.interp(x, xs, ys)), interp(x, xs.tolist(), ys.tolist()))
+    assert math.isnan(interp(math.nan, xs.tolist(), ys.tolist()))
+
+
+def test_scalar_wrap_equals_the_array_wrap():
+    angles = np.concatenate([np.random.default_rng(3).uniform(-20.0, 20.0, 2000),
+                             np.arange(-7, 8) * math.pi, [0.0, -0.0, 1e-300, -1e-300]])
+    wrapped = wrap_angle(angles)                     # the numpy path, on the array
+    for angle, expected in zip(angles.tolist(), wrapped.tolist()):
+        assert wrap_angle_float(angle) == pytest.approx(expected, abs=TIGHT)
+    assert wrap_angle_float(-math.pi) == math.pi
+
+
+@pytest.mark.parametrize('name', ['paper', 'square', 'figure8'])
+def test_sample_equals_the_array_evaluation_and_clamps_beyond_the_ends(name):
+    """sample(s) on floats against sampled() (scipy and numpy on arrays) at arbitrary arc
+    lengths, and the clamping of s below 0 and beyond the length."""
+    trajectory = load_trajectory(name)
+    samples = trajectory.sampled(0.0137)
+    for k, s in enumerate(samples.s.tolist()):
+        point = trajectory.sample(s)
+        expected = (samples.x[k], samples.y[k], samples.theta[k], samples.kappa[k], samples.v[k])
+        got = (point.x, point.y, point.theta, point.kappa, point.v)
+        assert all(close_to(e, g) for e, g in zip(expected, got)), (s, expected, got)
+        assert trajectory.heading_at(s) == point.theta
+        assert close_to(s, trajectory.s_at_time(point.t))
+    assert trajectory.sample(-1.0) == trajectory.sample(0.0)
+    assert trajectory.sample(trajectory.length + 1.0) == trajectory.sample(trajectory.length)
+    assert trajectory.heading_at(-1.0) == trajectory.sample(0.0).theta
+    assert trajectory.s_at_time(-1.0) == 0.0

@@ -125,8 +125,17 @@ def wheel_to_arc_matrix(track_width: float) -> np.ndarray:
     return np.array([[0.5, 0.5], [1.0 / track_width, -1.0 / track_width]])
 
 
+def wrap_angle_float(angle: float) -> float:
+    """Wrap one angle (rad, a float) to (-pi, pi] without numpy: Python's float % is numpy's mod,
+    so the result is wrap_angle's bit for bit."""
+    wrapped = (angle + math.pi) % (2.0 * math.pi) - math.pi
+    return math.pi if wrapped == -math.pi else wrapped
+
+
 def wrap_angle(angle):
     """Wrap an angle (rad, scalar or array) to (-pi, pi]."""
+    if type(angle) is float:
+        return wrap_angle_float(angle)
     wrapped = np.mod(np.asarray(angle) + np.pi, 2.0 * np.pi) - np.pi
     wrapped = np.where(wrapped == -np.pi, np.pi, wrapped)
     return float(wrapped) if np.ndim(wrapped) == 0 else wrapped

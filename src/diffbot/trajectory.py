@@ -12,9 +12,16 @@ start_speed at s = 0; deceleration to rest at s = length (a smooth stop: v = sqr
 
 ``ProgressTracker`` finds the closest point while moving forward only, inside a window, so a
 self-crossing path (figure eight) never jumps to the other branch.
+
+A controller queries one arc length at a time, several times per step. Those scalar queries
+evaluate the splines' own polynomial pieces on Python floats (``PiecewiseCubic``) and the
+tables by a scalar linear interpolation (``interp``): the same arithmetic as scipy's and
+numpy's, bit for bit, without the microseconds each numpy or scipy call costs on a 0-d array.
+Array queries (``sampled``, the tables) still go through scipy.
 """
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import math
 from dataclasses import dataclass, field
@@ -25,7 +32,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from diffbot.config import CONFIG_DIR, ConfigError, from_mapping, load_yaml
-from diffbot.kinematics import wrap_angle
+from diffbot.kinematics import wrap_angle, wrap_angle_float
 from diffbot.types import Pose2D
 
 TRAJECTORY_DIR = CONFIG_DIR / 'trajectories'
@@ -128,7 +135,8 @@ class ReferencePoint:
         """The error of pose (x, y, theta) in this point's path frame."""
         dx, dy = x - self.x, y - self.y
         c, s = math.cos(self.theta), math.sin(self.theta)
-        return TrackingError(c * dx + s * dy, -s * dx + c * dy, wrap_angle(theta - self.theta))
+        return TrackingError(c * dx + s * dy, -s * dx + c * dy,
+                             wrap_angle_float(theta - self.theta))
 
 
 @dataclass(frozen=True)
@@ -146,6 +154,76 @@ class ReferenceSamples:
     def as_array(self) -> np.ndarray:
         """(N, 6) array in the order of COLUMNS."""
         return np.column_stack([getattr(self, name) for name in self.COLUMNS])
+
+
+class PiecewiseCubic:
+    """One coordinate of a scipy CubicSpline, evaluated at one point at a time on Python floats.
+
+    Uses the spline's own breakpoints and coefficients (spline.x, spline.c[:, :, dim]): the
+    piece i with x[i] <= u < x[i+1] (the last one closed; beyond the ends the end pieces go on),
+    a periodic spline's u first wrapped into its period, and each piece's terms summed in the
+    order scipy's PPoly evaluation sums them (c3 + c2 d + c1 d^2 + c0 d^3 with d = u - x[i], and
+    the derivatives' terms with their factors), so the values equal scipy's bit for bit.
+    """
+
+    def __init__(self, spline: CubicSpline, dim: int = 0):
+        if spline.c.shape[0] != 4:
+            raise ValueError(f'expected a cubic spline, got degree {spline.c.shape[0] - 1}')
+        coefficients = spline.c.reshape(4, spline.c.shape[1], -1)[:, :, dim]
+        self.breaks = spline.x.tolist()
+        self.pieces = [tuple(piece) for piece in coefficients.T.tolist()]   # (c0, c1, c2, c3)
+        self.periodic = spline.extrapolate == 'periodic'
+
+    def __call__(self, u: float) -> float:
+        """The spline's value at u: spline(u)."""
+        (c0, c1, c2, c3), d = self._piece(u)
+        return c3 + c2 * d + c1 * (d * d) + c0 * (d * d * d)
+
+    def with_derivatives(self, u: float) -> tuple[float, float, float]:
+        """The spline's value, first and second derivative at u: spline(u), spline(u, 1) and
+        spline(u, 2)."""
+        (c0, c1, c2, c3), d = self._piece(u)
+        return (c3 + c2 * d + c1 * (d * d) + c0 * (d * d * d),
+                c2 + c1 * d * 2.0 + c0 * (d * d) * 3.0,
+                c1 * 2.0 + c0 * d * 6.0)
+
+    def _piece(self, u: float) -> tuple[tuple[float, float, float, float], float]:
+        """The coefficients of the piece that holds u and u's offset into it."""
+        breaks = self.breaks
+        if self.periodic:
+            u = breaks[0] + (u - breaks[0]) % (breaks[-1] - breaks[0])
+        i = bisect.bisect_right(breaks, u) - 1
+        if i < 0:
+            i = 0
+        elif i >= len(self.pieces):
+            i = len(self.pieces) - 1
+        return self.pieces[i], u - breaks[i]
+
+
+def _heading(dx: float, dy: float) -> float:
+    """The heading (rad) of the tangent (dx, dy), by numpy's arctan2 as on the array path.
+
+    math.atan2 would save 0.7 us a call, but numpy's own (vectorised) arctan2 differs from it
+    in the last bit for a few percent of headings, which the closed loop's quantised encoders
+    can carry into millimetres; numpy's keeps scalar and array queries identical.
+    """
+    return float(np.arctan2(dy, dx))
+
+
+def interp(x: float, xs: list[float], ys: list[float]) -> float:
+    """np.interp for one float x over ascending breakpoints xs (Python lists): ys[0] below xs[0],
+    ys[-1] above xs[-1], NaN for NaN, and numpy's formula (and result) in between."""
+    if math.isnan(x):
+        return x
+    if x <= xs[0]:
+        return ys[0]
+    if x >= xs[-1]:
+        return ys[-1]
+    j = bisect.bisect_right(xs, x) - 1             # xs[j] <= x < xs[j + 1]
+    if xs[j] == x:
+        return ys[j]
+    slope = (ys[j + 1] - ys[j]) / (xs[j + 1] - xs[j])
+    return slope * (x - xs[j]) + ys[j]
 
 
 class Trajectory:
@@ -180,6 +258,8 @@ class Trajectory:
         self.profile = profile
         u = np.concatenate([[0.0], np.cumsum(chords)])
         self._spline = CubicSpline(u, points, bc_type='periodic' if closed else boundary)
+        self._path_x = PiecewiseCubic(self._spline, 0)      # x(u), m
+        self._path_y = PiecewiseCubic(self._spline, 1)      # y(u), m
         self._build_arc_length(u)
         self._build_tables()
 
@@ -202,6 +282,7 @@ class Trajectory:
         s = np.concatenate([[0.0], np.cumsum(ds)])
         self.length = float(s[-1])
         self._u_of_s = CubicSpline(s, u)
+        self._u_at = PiecewiseCubic(self._u_of_s)
 
     def _geometry(self, s: np.ndarray):
         u = self._u_of_s(np.clip(s, 0.0, self.length))
@@ -210,6 +291,15 @@ class Trajectory:
         kappa = (d1[..., 0] * d2[..., 1] - d1[..., 1] * d2[..., 0]) / speed ** 3
         theta = np.arctan2(d1[..., 1], d1[..., 0])
         return p[..., 0], p[..., 1], theta, kappa
+
+    def _geometry_at(self, s: float) -> tuple[float, float, float, float]:
+        """``_geometry`` for one arc length s (m) within [0, length], on floats."""
+        u = self._u_at(s)
+        x, dx, ddx = self._path_x.with_derivatives(u)
+        y, dy, ddy = self._path_y.with_derivatives(u)
+        speed = math.sqrt(dx * dx + dy * dy)
+        kappa = (dx * ddy - dy * ddx) / speed ** 3
+        return x, y, _heading(dx, dy), kappa
 
     def _build_tables(self) -> None:
         prof = self.profile
@@ -232,14 +322,25 @@ class Trajectory:
         self._s, self._x, self._y, self._theta, self._kappa = s, x, y, theta, kappa
         self._v2, self._t = v * v, t
         self.duration = float(t[-1])
+        self._s_list, self._t_list, self._v2_list = s.tolist(), t.tolist(), self._v2.tolist()
+        self._chord_x, self._chord_y = np.diff(x), np.diff(y)        # table point i to i + 1, m
+        self._chord_squared = self._chord_x * self._chord_x + self._chord_y * self._chord_y
 
     # -- queries -------------------------------------------------------------------------------
     def sample(self, s: float) -> ReferencePoint:
         """The reference point at arc length s (m), clamped to [0, length]."""
         s = min(max(float(s), 0.0), self.length)
-        x, y, theta, kappa = self._geometry(np.array(s))
-        return ReferencePoint(s, float(x), float(y), float(theta), float(kappa),
-                              self.speed_at(s), float(np.interp(s, self._s, self._t)))
+        x, y, theta, kappa = self._geometry_at(s)
+        return ReferencePoint(s, x, y, theta, kappa,
+                              math.sqrt(interp(s, self._s_list, self._v2_list)),
+                              interp(s, self._s_list, self._t_list))
+
+    def heading_at(self, s: float) -> float:
+        """The path heading (rad) at arc length s (m), clamped to [0, length]: sample(s).theta."""
+        u = self._u_at(min(max(float(s), 0.0), self.length))
+        _, dx, _ = self._path_x.with_derivatives(u)
+        _, dy, _ = self._path_y.with_derivatives(u)
+        return _heading(dx, dy)
 
     def sample_at_time(self, t: float) -> ReferencePoint:
         """The point the speed profile reaches t seconds after the start (clamped to the end)."""
@@ -247,7 +348,7 @@ class Trajectory:
 
     def s_at_time(self, t: float) -> float:
         """Arc length (m) the speed profile reaches at time t (s), clamped to [0, length]."""
-        return float(np.interp(t, self._t, self._s))
+        return interp(float(t), self._t_list, self._s_list)
 
     def speed_at(self, s):
         """Reference speed (m/s) at arc length s (m, scalar or array). v^2 is interpolated
@@ -287,16 +388,16 @@ class Trajectory:
         s_max = self.length if s_max is None else s_max
         s_min = min(max(s_min, 0.0), self.length)
         s_max = min(max(s_max, s_min), self.length)
-        i0 = min(max(int(np.searchsorted(self._s, s_min, side='right')) - 1, 0), len(self._s) - 2)
-        i1 = min(int(np.searchsorted(self._s, s_max, side='left')), len(self._s) - 1)
+        table_s = self._s_list
+        i0 = min(max(bisect.bisect_right(table_s, s_min) - 1, 0), len(table_s) - 2)
+        i1 = min(bisect.bisect_left(table_s, s_max), len(table_s) - 1)
         i1 = max(i1, i0 + 1)
         ax, ay = self._x[i0:i1], self._y[i0:i1]
-        bx, by = self._x[i0 + 1:i1 + 1], self._y[i0 + 1:i1 + 1]
-        ex, ey = bx - ax, by - ay
-        frac = np.clip(((x - ax) * ex + (y - ay) * ey) / (ex * ex + ey * ey), 0.0, 1.0)
-        d2 = (ax + frac * ex - x) ** 2 + (ay + frac * ey - y) ** 2
-        k = int(np.argmin(d2))
-        s = self._s[i0 + k] + frac[k] * (self._s[i0 + k + 1] - self._s[i0 + k])
+        ex, ey, e2 = self._chord_x[i0:i1], self._chord_y[i0:i1], self._chord_squared[i0:i1]
+        frac = np.minimum(np.maximum(((x - ax) * ex + (y - ay) * ey) / e2, 0.0), 1.0)
+        dx, dy = ax + frac * ex - x, ay + frac * ey - y
+        k = int(np.argmin(dx * dx + dy * dy))
+        s = table_s[i0 + k] + float(frac[k]) * (table_s[i0 + k + 1] - table_s[i0 + k])
         return float(min(max(s, s_min), s_max))
 
 

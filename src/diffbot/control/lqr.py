@@ -27,14 +27,16 @@ wheel-speed limit scales v and omega together, keeping the commanded curvature.
 """
 from __future__ import annotations
 
+import bisect
 import functools
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 from scipy.linalg import expm, solve_discrete_are
 
 from diffbot.control.base import CommonConfig, Controller
-from diffbot.kinematics import RobotGeometry, wrap_angle
+from diffbot.kinematics import RobotGeometry, wrap_angle_float
 from diffbot.trajectory import ReferencePoint, Trajectory
 from diffbot.types import Estimate
 
@@ -106,18 +108,41 @@ class GainSchedule:
     curvatures: np.ndarray
     K: np.ndarray
 
+    def __post_init__(self):
+        # Python floats for the per-step lookup (indexing numpy arrays for a few scalars costs
+        # more than the arithmetic on them): each node's K as 6 floats, row by row.
+        object.__setattr__(self, '_grid', (self.speeds.tolist(), self.curvatures.tolist()))
+        object.__setattr__(self, '_K_flat', self.K.reshape(*self.K.shape[:2], 6).tolist())
+
     def gain(self, v_r: float, kappa: float) -> np.ndarray:
-        """Bilinear interpolation of K at (v_r, kappa), clamped to the grid."""
-        (i, a), (j, b) = _cell(self.speeds, v_r), _cell(self.curvatures, kappa)
-        K = self.K
-        return ((1 - a) * ((1 - b) * K[i, j] + b * K[i, j + 1])
-                + a * ((1 - b) * K[i + 1, j] + b * K[i + 1, j + 1]))
+        """Bilinear interpolation of K at (v_r, kappa), clamped to the grid, (2, 3)."""
+        return np.array(self._interpolated(v_r, kappa)).reshape(2, 3)
+
+    def feedback(self, v_r: float, kappa: float, e: tuple[float, float, float]
+                 ) -> tuple[float, float]:
+        """du = -K(v_r, kappa) e: (dv m/s, domega rad/s) for e = (e_s m, e_y m, e_theta rad).
+
+        Summed on floats; numpy's product (BLAS, fused multiply-adds) differs from it in the
+        last bit.
+        """
+        e_s, e_y, e_theta = e
+        k = self._interpolated(v_r, kappa)
+        return (-(k[0] * e_s + k[1] * e_y + k[2] * e_theta),
+                -(k[3] * e_s + k[4] * e_y + k[5] * e_theta))
+
+    def _interpolated(self, v_r: float, kappa: float) -> list[float]:
+        """K at (v_r, kappa) as 6 floats, row by row."""
+        speeds, curvatures = self._grid
+        (i, a), (j, b) = _cell(speeds, v_r), _cell(curvatures, kappa)
+        K, not_a, not_b = self._K_flat, 1 - a, 1 - b
+        return [not_a * (not_b * k00 + b * k01) + a * (not_b * k10 + b * k11)
+                for k00, k01, k10, k11 in zip(K[i][j], K[i][j + 1], K[i + 1][j], K[i + 1][j + 1])]
 
 
-def _cell(grid: np.ndarray, value: float) -> tuple[int, float]:
+def _cell(grid: list[float], value: float) -> tuple[int, float]:
     """Index of the grid cell holding value (clamped) and the fraction across it."""
     value = min(max(value, grid[0]), grid[-1])
-    i = min(int(np.searchsorted(grid, value, side='right')) - 1, len(grid) - 2)
+    i = min(bisect.bisect_right(grid, value) - 1, len(grid) - 2)
     return i, (value - grid[i]) / (grid[i + 1] - grid[i])
 
 
@@ -155,21 +180,21 @@ class LqrController(Controller):
         self.schedule = gain_schedule(config, self.period)
 
     def _reset(self, trajectory: Trajectory) -> None:
-        self._s_ref = None
+        self._reference: Optional[ReferencePoint] = None     # last step's tracked point
 
     def _command(self, estimate: Estimate, dt: float,
                  closest: ReferencePoint) -> tuple[float, float, ReferencePoint]:
-        trajectory = self.trajectory
-        if self._s_ref is None:
-            self._s_ref = closest.s
+        trajectory, period = self.trajectory, self.period
+        if self._reference is None:
+            s_ref = closest.s
         else:
-            s_timed = trajectory.s_at_time(trajectory.sample(self._s_ref).t + dt)
-            self._s_ref = min(s_timed, closest.s + self.config.max_lead)
-        reference = trajectory.sample(self._s_ref)
-        ahead = trajectory.sample(trajectory.s_at_time(reference.t + self.period))
-        v_ff = (ahead.s - reference.s) / self.period
-        omega_ff = wrap_angle(ahead.theta - reference.theta) / self.period
+            s_timed = trajectory.s_at_time(self._reference.t + dt)
+            s_ref = min(s_timed, closest.s + self.config.max_lead)
+        reference = self._reference = trajectory.sample(s_ref)
+        s_ahead = trajectory.s_at_time(reference.t + period)
+        v_ff = (s_ahead - reference.s) / period
+        omega_ff = wrap_angle_float(trajectory.heading_at(s_ahead) - reference.theta) / period
         error = reference.error_of(estimate.x, estimate.y, estimate.theta)
-        e = np.array([error.along, error.cross, error.heading])
-        dv, domega = -self.schedule.gain(reference.v, reference.kappa) @ e
+        dv, domega = self.schedule.feedback(reference.v, reference.kappa,
+                                            (error.along, error.cross, error.heading))
         return v_ff + dv, omega_ff + domega, reference

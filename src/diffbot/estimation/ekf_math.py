@@ -16,7 +16,7 @@ import math
 import numpy as np
 from numba import njit
 
-from diffbot.kinematics import dsinc, sinc
+from diffbot.kinematics import dsinc, sinc, wrap_angle_float
 
 X, Y, TH, VR, VL, BG = range(6)
 
@@ -29,6 +29,7 @@ FUSED, SINGULAR, GATED, NUMERIC = range(4)
 
 _sinc = njit(cache=True)(sinc)
 _dsinc = njit(cache=True)(dsinc)
+wrap = njit(cache=True)(wrap_angle_float)
 
 
 @njit(cache=True)
@@ -53,13 +54,6 @@ def vec(A, b):
         for k in range(A.shape[1]):
             out[i] += A[i, k] * b[k]
     return out
-
-
-@njit(cache=True)
-def wrap(angle: float) -> float:
-    """An angle (rad) wrapped to (-pi, pi], as kinematics.wrap_angle."""
-    wrapped = (angle + math.pi) % (2.0 * math.pi) - math.pi
-    return math.pi if wrapped == -math.pi else wrapped
 
 
 @njit(cache=True)
