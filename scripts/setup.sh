@@ -66,9 +66,14 @@ build_workspace() {
 }
 
 compile_kernels() {
-  # numba compiles the EKF's arithmetic on first use and caches it beside the source; doing it
-  # here keeps the first node or test from spending seconds on it (a no-op once cached).
-  "$VENV/bin/python" -c "from diffbot.estimation.ekf_math import compile_all; compile_all()"
+  # numba compiles the EKF's arithmetic and the simulator's physics on first use and caches them
+  # beside the source; doing it here keeps the first node or test from spending seconds on it
+  # (a no-op once cached).
+  "$VENV/bin/python" -c "
+from diffbot.estimation import ekf_math
+from diffbot.sim import plant
+ekf_math.compile_all()
+plant.compile_all()"
 }
 
 install_apt

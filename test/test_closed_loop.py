@@ -99,3 +99,20 @@ def test_compare_runs_the_suite_and_writes_the_table(tmp_path):
     assert all(len(v) == 2 for v in results.values())
     text = write_report(results, config, tmp_path / 'compare.md', 1.0, 2)
     assert '| lqr |' in text and '+-' in text
+
+
+@pytest.mark.parametrize('estimator', ['dead_reckoning', 'truth'])
+def test_skipping_the_readings_an_estimator_does_not_use_leaves_the_run_unchanged(estimator, monkeypatch):
+    import diffbot.closed_loop as closed_loop
+    scenario = load_scenario('kidnap')
+    skipped = run_closed_loop(scenario, 'pid', estimator, seed=3)
+    monkeypatch.setitem(closed_loop.SENSORS_USED, estimator, ('encoders', 'imu'))
+    everything = run_closed_loop(scenario, 'pid', estimator, seed=3)
+    assert skipped.rows.tobytes() == everything.rows.tobytes()
+    assert skipped.metrics == everything.metrics
+
+
+def test_a_given_trajectory_excludes_waypoints(paper):
+    from diffbot.closed_loop import scenario_trajectory
+    with pytest.raises(ValueError, match='not both'):
+        run_closed_loop(paper, 'pid', 'truth', trajectory=scenario_trajectory(paper), waypoints='0,0 1,0')

@@ -74,6 +74,36 @@ def test_split_advances_give_the_same_run_as_one():
     assert one.truth == many.truth
 
 
+def test_leaving_sensors_out_changes_neither_the_plant_nor_the_other_sensor():
+    scenario = load_scenario('slip')      # a slippery patch under the left wheel at the start
+    sims = {sensors: Simulator(scenario.sim, scenario.geometry, 5, scenario.initial_pose,
+                               scenario.disturbances, sensors)
+            for sensors in (('encoders', 'imu'), ('encoders',), ('imu',), ())}
+    delivered = {sensors: [] for sensors in sims}
+    slipped = False
+    for k in range(1, 121):
+        t = 0.05 * k
+        for sensors, sim in sims.items():
+            sim.set_command(BodyTwist(t, 0.4, 2.0 * math.sin(0.2 * k)))
+            delivered[sensors] += [(d.delivered_at, d.reading) for d in sim.advance(t)]
+        truths = [sim.truth for sim in sims.values()]
+        assert all(truth == truths[0] for truth in truths)
+        assert len({sim.motor_commands for sim in sims.values()}) == 1
+        slipped = slipped or any(sims[()].plant.slipping)
+    assert slipped
+    everything = delivered[('encoders', 'imu')]
+    encoders = [(t, r) for t, r in everything if isinstance(r, WheelAngles)]
+    imu = [(t, r.stamp, r.angular_velocity.tolist(), r.linear_acceleration.tolist())
+           for t, r in everything if isinstance(r, ImuSample)]
+    assert len(encoders) > 500 and len(imu) > 1000
+    assert delivered[('encoders',)] == encoders
+    assert [(t, r.stamp, r.angular_velocity.tolist(), r.linear_acceleration.tolist())
+            for t, r in delivered[('imu',)]] == imu
+    assert delivered[()] == []
+    with pytest.raises(ValueError, match='gps'):
+        Simulator(CONFIG, GEOMETRY, seed=1, sensors=('gps',))
+
+
 def test_cmd_vel_sets_wheel_targets_with_the_geometric_track_width():
     sim = Simulator(CONFIG, GEOMETRY, seed=4)
     sim.set_command(BodyTwist(0.0, 0.2, 0.5))

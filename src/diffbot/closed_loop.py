@@ -20,12 +20,17 @@ from diffbot.metrics import estimation_metrics
 from diffbot.sim.scenario import Scenario
 from diffbot.sim.simulator import Simulator
 from diffbot.trajectory import ProgressTracker, Trajectory, load_trajectory
-from diffbot.types import Estimate, GroundTruth, WheelAngles
+from diffbot.types import Estimate, WheelAngles
 
 RUN_HEADER = ['t', 'true_x', 'true_y', 'true_theta', 'est_x', 'est_y', 'est_theta', 'ref_x', 'ref_y',
               'ref_theta', 'cross_track', 'v_cmd', 'omega_cmd', 'v_left', 'v_right']
 REFERENCE_HEADER = ['s', 'x', 'y', 'theta', 'kappa', 'v']
 ESTIMATOR_CHOICES = ('ekf', 'dead_reckoning', 'ekf_paper', 'truth')
+# The sensors each estimator takes readings from; the simulator skips the others, which leaves
+# the run unchanged (diffbot.sim.simulator.Simulator) and saves their cost: 'truth' reads none,
+# dead reckoning no IMU (its on_yaw ignores every sample).
+SENSORS_USED = {'ekf': ('encoders', 'imu'), 'ekf_paper': ('encoders', 'imu'),
+                'dead_reckoning': ('encoders',), 'truth': ()}
 SETTLE_TIME = 1.0   # s the run goes on after the controller is done, to show that it stays stopped
 STANDSTILL = 2.0    # s the robot stands still at the start, as on the real robot while the gyro
                     # bias is calibrated; the estimator learns the bias, the controller waits
@@ -70,7 +75,8 @@ def _truth_estimate(sim: Simulator) -> Estimate:
 def run_closed_loop(scenario: Scenario, controller: str = 'lqr', estimator: str = 'ekf',
                     seed: Optional[int] = None, control_config: Optional[ControlConfig] = None,
                     estimation_config: Optional[EstimationConfig] = None,
-                    waypoints: Optional[str] = None, standstill: float = STANDSTILL) -> ClosedLoopRun:
+                    waypoints: Optional[str] = None, standstill: float = STANDSTILL,
+                    trajectory: Optional[Trajectory] = None) -> ClosedLoopRun:
     """Run ``scenario`` in closed loop with ``controller`` on ``estimator`` ('truth': the true pose).
 
     A scenario written as a command script (slip, gyro_bias, ...) keeps its robot, sensors and
@@ -78,13 +84,18 @@ def run_closed_loop(scenario: Scenario, controller: str = 'lqr', estimator: str 
     drives the paper's trajectory instead of its script, for long enough to finish it.
     The robot first stands still for ``standstill`` seconds with the estimator running; then
     the controller starts (its time and the run.csv rows count from then).
+    ``trajectory``: ``scenario_trajectory(scenario, waypoints)`` when the caller has built it
+    already (compare builds one per scenario for all its runs); a run only reads it.
     """
     if estimator not in ESTIMATOR_CHOICES:
         raise ValueError(f'unknown estimator {estimator!r} (known: {", ".join(ESTIMATOR_CHOICES)})')
-    trajectory = scenario_trajectory(scenario, waypoints)
+    if trajectory is None:
+        trajectory = scenario_trajectory(scenario, waypoints)
+    elif waypoints is not None:
+        raise ValueError('run_closed_loop: give waypoints or a trajectory, not both')
     start = trajectory.start_pose()
     sim = Simulator(scenario.sim, scenario.geometry, scenario.seed if seed is None else seed, start,
-                    scenario.disturbances)
+                    scenario.disturbances, SENSORS_USED[estimator])
     control_config = load_control_config() if control_config is None else control_config
     ctrl = make_controller(controller, control_config, scenario.geometry)
     ctrl.reset(trajectory)
@@ -121,10 +132,10 @@ def run_closed_loop(scenario: Scenario, controller: str = 'lqr', estimator: str 
         if pipeline is not None:
             pipeline.command(out.cmd)
         truth = sim.truth
-        truth = GroundTruth(truth.stamp - standstill, truth.pose, truth.v, truth.omega, truth.v_left, truth.v_right)
-        closest = truth_tracker.update(truth.pose.x, truth.pose.y)
-        cross = closest.error_of(truth.pose.x, truth.pose.y, truth.pose.theta).cross
-        rows.append((t, truth.pose.x, truth.pose.y, truth.pose.theta, estimate.x, estimate.y, estimate.theta,
+        pose = truth.pose
+        closest = truth_tracker.update(pose.x, pose.y)
+        cross = closest.error_of(pose.x, pose.y, pose.theta).cross
+        rows.append((t, pose.x, pose.y, pose.theta, estimate.x, estimate.y, estimate.theta,
                      out.reference.x, out.reference.y, out.reference.theta, cross, out.cmd.v, out.cmd.omega,
                      truth.v_left, truth.v_right))
         if out.done and math.isnan(t_done):

@@ -9,6 +9,7 @@ import math
 import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Sequence
 
@@ -38,25 +39,75 @@ def load_compare_config(path=None) -> CompareConfig:
     return cfg.from_mapping(CompareConfig, cfg.load_yaml(path), 'compare')
 
 
-def _run_one(job):
-    from diffbot.closed_loop import run_closed_loop
+@lru_cache(maxsize=None)
+def _scenario(name: str):
     from diffbot.sim.scenario import load_scenario
+    return load_scenario(name)
+
+
+@lru_cache(maxsize=None)
+def _trajectory(name: str):
+    """The trajectory scenario ``name`` drives, built once per process (runs only read it)."""
+    from diffbot.closed_loop import scenario_trajectory
+    return scenario_trajectory(_scenario(name))
+
+
+@lru_cache(maxsize=None)
+def _configs():
+    """The control and estimation configurations, read once per process (both are frozen)."""
+    from diffbot.control import load_control_config
+    from diffbot.estimation import load_estimation_config
+    return load_control_config(), load_estimation_config()
+
+
+def _run_one(job):
+    """One closed-loop run of the suite: job = (scenario, controller, estimator, seed)."""
+    from diffbot.closed_loop import run_closed_loop
     scenario, controller, estimator, seed = job
-    result = run_closed_loop(load_scenario(scenario), controller, estimator, seed=seed)
+    control, estimation = _configs()
+    result = run_closed_loop(_scenario(scenario), controller, estimator, seed=seed,
+                             control_config=control, estimation_config=estimation,
+                             trajectory=_trajectory(scenario))
     return job, {k: result.metrics[k] for k in METRICS}, result.reason
 
 
-def run_suite(config: CompareConfig, workers: int | None = None, progress=None) -> dict:
-    """{(scenario, controller, estimator): [metrics dict per seed]} with the run's end reason."""
-    jobs = [(s, c, e, seed) for s in config.scenarios for c in config.controllers
+def suite_jobs(config: CompareConfig) -> list[tuple[str, str, str, int]]:
+    """Every (scenario, controller, estimator, seed) of the suite, the longest runs first.
+
+    A run lasts about as long as its trajectory takes to drive, so ordering the scenarios by
+    that duration puts the short runs last, where they fill the cores evenly until the end.
+    """
+    duration = {s: _trajectory(s).duration for s in config.scenarios}
+    scenarios = sorted(config.scenarios, key=lambda s: -duration[s])
+    return [(s, c, e, seed) for s in scenarios for c in config.controllers
             for e in config.estimators for seed in range(1, config.seeds + 1)]
+
+
+def run_suite(config: CompareConfig, workers: int | None = None, progress=None) -> dict:
+    """{(scenario, controller, estimator): [metrics dict per seed, in seed order]}, each with
+    the run's end reason.
+
+    The runs go one at a time to a pool of ``workers`` processes (default: every core), each
+    taking the next run as soon as it is done with one. What every run shares is loaded before
+    the pool starts, so forked workers (Linux) begin with it: the closed loop's modules, the
+    scenarios, their trajectories, the configurations and the numba kernels.
+    """
+    from diffbot.estimation import ekf_math
+    from diffbot.sim import plant
+    jobs = suite_jobs(config)
+    _configs()
+    plant.compile_all()
+    ekf_math.compile_all()
     workers = workers or os.cpu_count() or 1
-    results: dict = {}
+    by_seed: dict = {}
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        for done, (job, metrics, reason) in enumerate(pool.map(_run_one, jobs, chunksize=4), 1):
-            results.setdefault(job[:3], []).append({**metrics, 'reason': reason})
+        for done, (job, metrics, reason) in enumerate(pool.map(_run_one, jobs), 1):
+            by_seed[job] = {**metrics, 'reason': reason}
             if progress is not None:
                 progress(done, len(jobs))
+    results: dict = {}
+    for job in sorted(by_seed, key=lambda j: j[3]):
+        results.setdefault(job[:3], []).append(by_seed[job])
     return results
 
 

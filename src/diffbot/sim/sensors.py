@@ -64,7 +64,8 @@ class _Transport:
     def send(self, reading: Reading, u_drop: float, u_jitter: float) -> None:
         """Queue a reading, or lose it; u_drop, u_jitter: uniform draws in [0, 1)."""
         stamp = reading.stamp
-        if u_drop < self.dropout_probability or any(a <= stamp < b for a, b in self.dropout_windows):
+        if u_drop < self.dropout_probability or (self.dropout_windows and any(
+                a <= stamp < b for a, b in self.dropout_windows)):
             self.dropped += 1
             return
         at = stamp + self.latency - self.jitter * math.log1p(-u_jitter)
@@ -134,6 +135,9 @@ class ImuSensor:
         self.bias = list(gyro.bias)
         self._walk = gyro.bias_random_walk * math.sqrt(self.period)
         self._gain = 1.0 + gyro.scale_error
+        self._gain_z = tuple(self._gain * z for z in self._z_to_imu)   # reading per rad/s of true yaw rate
+        self._gravity = tuple(z * GRAVITY for z in self._z_to_imu)     # specific force at rest, imu_link
+        self._accelerometer_enabled = accel.enabled
         self._rate_var0 = gyro.noise_std ** 2
         self._rate_k2 = gyro.noise_per_wheel_speed ** 2
         self._acc_var0 = accel.noise_std ** 2
@@ -160,19 +164,21 @@ class ImuSensor:
         u_drop, u_jitter = self._rng.random(2).tolist()
         s2 = wheel_speed * wheel_speed
         sigma = math.sqrt(self._rate_var0 + self._rate_k2 * s2)
-        bias, walk, gain, zi = self.bias, self._walk, self._gain, self._z_to_imu
-        for i in range(3):
-            bias[i] += walk * n[3 + i]
-        rate = np.array((gain * zi[0] * omega + bias[0] + sigma * n[0],
-                         gain * zi[1] * omega + bias[1] + sigma * n[1],
-                         gain * zi[2] * omega + bias[2] + sigma * n[2]))
+        bias, walk, gz = self.bias, self._walk, self._gain_z
+        bias[0] += walk * n[3]
+        bias[1] += walk * n[4]
+        bias[2] += walk * n[5]
+        rate = np.array((gz[0] * omega + bias[0] + sigma * n[0],
+                         gz[1] * omega + bias[1] + sigma * n[1],
+                         gz[2] * omega + bias[2] + sigma * n[2]))
         acceleration = None
-        if self.config.accelerometer.enabled:
+        if self._accelerometer_enabled:
             sigma = math.sqrt(self._acc_var0 + self._acc_k2 * s2)
             fy = v * omega
-            xi, yi = self._x_to_imu, self._y_to_imu
-            acceleration = np.array([xi[j] * accel + yi[j] * fy + zi[j] * GRAVITY + sigma * n[6 + j]
-                                     for j in range(3)])
+            xi, yi, g = self._x_to_imu, self._y_to_imu, self._gravity
+            acceleration = np.array((xi[0] * accel + yi[0] * fy + g[0] + sigma * n[6],
+                                     xi[1] * accel + yi[1] * fy + g[1] + sigma * n[7],
+                                     xi[2] * accel + yi[2] * fy + g[2] + sigma * n[8]))
         orientation = orientation_cov = None
         orient = self.config.orientation
         self.heading_drift += self._heading_walk * n[9]

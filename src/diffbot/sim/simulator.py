@@ -9,8 +9,10 @@
 Timeline: physics steps every 1 / physics_rate s. At each step's instant, in this order: the
 scheduled disturbances act, the wheel-speed loops tick (wheel_loop.rate), the encoders and the
 IMU sample (their rates). A rate that does not divide physics_rate ticks at the first step at
-or after each nominal time. Everything random comes from numpy Generators seeded by ``seed``:
-the same seed gives the same run, bit for bit.
+or after each nominal time. The plant's inputs change only at wheel-loop ticks and
+disturbances, so the physics runs from one of those to the next in one call, and the sensors
+then measure the states it noted at their ticks. Everything random comes from numpy Generators
+seeded by ``seed``: the same seed gives the same run, bit for bit.
 """
 from __future__ import annotations
 
@@ -44,17 +46,29 @@ class WheelDrive:
     current_right: float
 
 
-class _Ticker:
-    """The physics step of each tick of a periodic process of the given rate."""
+SENSORS = ('encoders', 'imu')
 
-    def __init__(self, rate: float, physics_rate: float):
+
+class _Ticker:
+    """The physics step of each tick of a periodic process of the given rate (never, when not
+    active)."""
+
+    def __init__(self, rate: float, physics_rate: float, active: bool = True):
         self._steps_per_tick = physics_rate / rate
         self.count = 0
-        self.step = 0
+        self.step = 0 if active else math.inf
 
     def next(self) -> None:
         self.count += 1
         self.step = math.ceil(self.count * self._steps_per_tick - 1e-6)
+
+    def ticks_before(self, stop: int) -> list[int]:
+        """The steps of the ticks before step ``stop``, which are then past."""
+        steps = []
+        while self.step < stop:
+            steps.append(self.step)
+            self.next()
+        return steps
 
 
 class Simulator:
@@ -62,11 +76,17 @@ class Simulator:
 
     config: the simulator's parameters. geometry: wheels, track and encoders. seed: of every
     random draw. initial_pose: in odom. disturbances: scheduled events (diffbot.sim.disturbances).
+    sensors: the sensors whose readings are simulated and delivered (of SENSORS). Leaving one
+    out saves its work and changes nothing else, bit for bit: each sensor draws from its own
+    random stream, and the wheel-speed loops read the encoder counter without the sensor.
     """
 
     def __init__(self, config: SimConfig, geometry: RobotGeometry, seed: int,
                  initial_pose: Pose2D = Pose2D(0.0, 0.0, 0.0),
-                 disturbances: Sequence[Disturbance] = ()):
+                 disturbances: Sequence[Disturbance] = (), sensors: Sequence[str] = SENSORS):
+        unknown = set(sensors) - set(SENSORS)
+        if unknown:
+            raise ValueError(f'unknown sensor {sorted(unknown)[0]!r} (known: {", ".join(SENSORS)})')
         self.config = config
         self.geometry = geometry
         self.seed = seed
@@ -82,8 +102,8 @@ class Simulator:
         self._open_loop = False
         self._loop_counts = (0, 0)
         self._loop_tick = _Ticker(config.wheel_loop.rate, self._rate)
-        self._encoder_tick = _Ticker(config.encoders.rate, self._rate)
-        self._imu_tick = _Ticker(config.imu.rate, self._rate)
+        self._encoder_tick = _Ticker(config.encoders.rate, self._rate, 'encoders' in sensors)
+        self._imu_tick = _Ticker(config.imu.rate, self._rate, 'imu' in sensors)
         self._events: list[tuple[int, int, Callable[[], None]]] = []
         self._time_patches: list[SlipPatch] = []
         self._region_patches: list[SlipPatch] = []
@@ -145,13 +165,20 @@ class Simulator:
         if not (t >= self._time and math.isfinite(t)):
             raise ValueError(f'advance: t must be >= the present time {self._time} s, got {t!r}')
         end = math.floor(t * self._rate + 1e-6)
-        plant = self.plant
+        plant, dt = self.plant, self._dt
         while self._step < end:
-            step = min(self._loop_tick.step, self._encoder_tick.step, self._imu_tick.step, end)
-            if self._next_event < len(self._events):
-                step = min(step, self._events[self._next_event][0])
-            plant.integrate(step - self._step)
-            self._step = step
+            # The plant's inputs change only at wheel-loop ticks and events: the physics runs
+            # to the next of those at once, noting what the sensors see at their ticks on the way.
+            start, stop = self._step, min(self._next_input_change, end)
+            encoder_steps = self._encoder_tick.ticks_before(stop)
+            imu_steps = self._imu_tick.ticks_before(stop)
+            steps = sorted(set(encoder_steps).union(imu_steps))
+            sensed = dict(zip(steps, plant.integrate(stop - start, [s - start for s in steps])))
+            for step in encoder_steps:
+                self._sample_encoders(step * dt, sensed[step])
+            for step in imu_steps:
+                self._sample_imu(step * dt, sensed[step])
+            self._step = stop
             self._instant()
         self._time = t
         encoders = self.encoders.transport.take(t)
@@ -205,7 +232,8 @@ class Simulator:
         self.plant.set_voltages(left * k, right * k)
 
     def _instant(self) -> None:
-        """Everything that happens at the present physics step, after the physics reached it."""
+        """Everything that happens at the present physics step, after the physics reached it;
+        then the step at which the plant's inputs may change next."""
         step, plant = self._step, self.plant
         stamp = step * self._dt
         events = self._events
@@ -223,12 +251,25 @@ class Simulator:
             self._loop_counts, self._loop_step = counts, step
             self._loop_tick.next()
         if self._encoder_tick.step == step:
-            self.encoders.sample(stamp, plant.phi_left, plant.phi_right)
+            self._sample_encoders(stamp, plant.sensed())
             self._encoder_tick.next()
         if self._imu_tick.step == step:
-            speed = 0.5 * (abs(plant.u_left) + abs(plant.u_right))
-            self.imu.sample(stamp, plant.w + plant.push_theta, plant.accel, plant.v, speed, plant.theta)
+            self._sample_imu(stamp, plant.sensed())
             self._imu_tick.next()
+        upcoming = self._loop_tick.step
+        if self._next_event < len(events):
+            upcoming = min(upcoming, events[self._next_event][0])
+        self._next_input_change = upcoming
+
+    def _sample_encoders(self, stamp: float, sensed) -> None:
+        """The encoders measure at stamp (s); sensed: the plant's SENSED values then."""
+        self.encoders.sample(stamp, sensed[0], sensed[1])
+
+    def _sample_imu(self, stamp: float, sensed) -> None:
+        """The IMU measures at stamp (s); sensed: the plant's SENSED values then."""
+        _, _, w, accel, v, u_left, u_right, theta = sensed
+        speed = 0.5 * (abs(u_left) + abs(u_right))
+        self.imu.sample(stamp, w + self.plant.push_theta, accel, v, speed, theta)
 
     def _at(self, t: float, action: Callable[[], None]) -> None:
         step = math.ceil(t * self._rate - 1e-6)
@@ -279,5 +320,5 @@ class Simulator:
             if p.wheels in ('both', 'right'):
                 kr *= p.friction_factor
         self.plant.friction_factor_left, self.plant.friction_factor_right = kl, kr
-        self.plant.region_patches = [(*p.region, p.friction_factor, p.wheels in ('both', 'left'),
-                                      p.wheels in ('both', 'right')) for p in self._region_patches]
+        self.plant.set_region_patches([(*p.region, p.friction_factor, p.wheels in ('both', 'left'),
+                                        p.wheels in ('both', 'right')) for p in self._region_patches])
