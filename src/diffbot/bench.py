@@ -11,7 +11,10 @@ model written densely as the original code computes a filter (``ekf_dense``), of
 filter itself (``ekf_paper``) and of filterpy's ExtendedKalmanFilter on diffbot's model; a
 control step of ``lqr`` and ``lqr_paper``; offline replay of a generated bag (IMU 250 Hz,
 encoders 100 Hz, commands 20 Hz) beside merely reading it with rosbags' generic deserialiser;
-the closed-loop simulation of the ``paper`` scenario; and ``python -m diffbot compare``.
+the closed-loop simulation of the ``paper`` scenario; ``python -m diffbot compare``; and, from
+one run of the ROS graph at the paper's rates on the wall clock (``diffbot.ros.bench_graph``),
+each node's CPU share and memory and the latencies from a sensor's stamp to the estimate and
+from an estimate's stamp to the command.
 """
 from __future__ import annotations
 
