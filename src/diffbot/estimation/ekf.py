@@ -104,6 +104,7 @@ class Ekf:
         self.config = config
         self.initial_pose = initial_pose
         self.n = 6 if config.use_gyro_bias else 5
+        ekf_math.prepare(self.n)
         self.turn_track_width = geometry.track_width * config.track_width_multiplier   # m, W_eff
         self._model = np.array([self.turn_track_width, config.command_time_constant,        # MODEL_PARAMETERS
                                 config.wheel_slip_variance_per_metre, config.wheel_speed_noise, config.bias_random_walk])

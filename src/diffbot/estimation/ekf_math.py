@@ -11,6 +11,7 @@ bias, rad/s; only when the filter has six states).
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -172,12 +173,22 @@ def fuse(x, P, H, z, R, angular, gate_sigma):
     return FUSED
 
 
-def compile_all() -> None:
-    """Compile (or load from numba's cache) every kernel, for both state sizes."""
+@functools.lru_cache(maxsize=None)
+def prepare(n: int) -> None:
+    """Compile (or load from numba's cache) the kernels for an n-state filter with the 1 and 2
+    quantity measurements every sensor sends, once per process: ``Ekf`` calls it when it is
+    made, so that a node's first reading does not wait for it (about a second)."""
     model = np.array([0.15, 0.1, 1e-4, 0.05, 1e-8])
+    x, P = np.zeros(n), np.eye(n)
+    transition(x, 0.01, np.full(2, math.nan), model)
+    predict(x, P, 0.01, 0.05, np.full(2, math.nan), model)
+    for m in (1, 2):
+        fuse(x, P, np.eye(m, n), np.zeros(m), np.eye(m), np.zeros(m, dtype=np.bool_), 5.0)
+
+
+def compile_all() -> None:
+    """Compile (or load from numba's cache) every kernel, for both state sizes and S up to 3 x 3
+    (scripts/setup.sh runs it once)."""
     for n in (5, 6):
-        x, P = np.zeros(n), np.eye(n)
-        transition(x, 0.01, np.full(2, math.nan), model)
-        predict(x, P, 0.01, 0.05, np.full(2, math.nan), model)
-        for m in (1, 2, 3):
-            fuse(x, P, np.eye(m, n), np.zeros(m), np.eye(m), np.zeros(m, dtype=np.bool_), 5.0)
+        prepare(n)
+        fuse(np.zeros(n), np.eye(n), np.eye(3, n), np.zeros(3), np.eye(3), np.zeros(3, dtype=np.bool_), 5.0)
