@@ -1,4 +1,5 @@
 """Messages <-> core types: names by joint, REP-145 absent markers, 6x6 covariance layout, frames."""
+import io
 import math
 
 import numpy as np
@@ -7,6 +8,7 @@ import rospy
 from geometry_msgs.msg import Twist
 from sensor_msgs.msg import Imu, JointState
 
+from diffbot import bag_decode
 from diffbot.ros import convert
 from diffbot.trajectory import Trajectory, TrackingError
 from diffbot.types import BodyTwist, Estimate, GroundTruth, ImuSample, Pose2D, WheelAngles
@@ -179,3 +181,103 @@ def test_tracking_error_components():
 def test_negative_time_cannot_become_a_stamp():
     with pytest.raises(ValueError, match='not negative'):
         convert.sec_to_stamp(-1.0)
+
+
+# ----------------------------------------------------------------------------- from bytes
+def serialised(msg) -> bytes:
+    buf = io.BytesIO()
+    msg.serialize(buf)
+    return buf.getvalue()
+
+
+def imu_messages():
+    """Imu messages as the plant sends them and the REP-145 variants: orientation absent or
+    unknown, acceleration absent, NaN, another frame."""
+    rng = np.random.default_rng(3)
+    full = ImuSample(1700000000.123456789, rng.normal(size=3), np.diag(rng.uniform(1e-5, 1e-3, 3)),
+                     np.array([0.0, 0.0, math.sin(0.2), math.cos(0.2)]), np.diag([1e-3, 1e-3, 2e-3]),
+                     rng.normal(size=3))
+    yield convert.imu_msg_from_sample(full, 'imu_link')
+    yield convert.imu_msg_from_sample(ImuSample(2.5, np.array([0.0, 0.0, -0.3])), 'a_much_longer_frame')
+    msg = convert.imu_msg_from_sample(full)
+    msg.orientation_covariance = [0.0] * 9
+    msg.angular_velocity.y = float('nan')
+    yield msg
+    msg = convert.imu_msg_from_sample(full)
+    msg.orientation.x = msg.orientation.y = msg.orientation.z = msg.orientation.w = 0.0
+    yield msg
+
+
+def same_sample(a: ImuSample, b: ImuSample) -> None:
+    assert a.stamp == b.stamp
+    for field in ('angular_velocity', 'angular_velocity_cov', 'orientation', 'orientation_cov',
+                  'linear_acceleration'):
+        x, y = getattr(a, field), getattr(b, field)
+        assert (x is None) == (y is None), field
+        if x is not None:
+            np.testing.assert_array_equal(x, y)
+
+
+@pytest.mark.parametrize('msg', list(imu_messages()))
+def test_imu_from_bytes_equals_the_message_path(msg):
+    raw = serialised(msg)
+    assert bag_decode.imu_fields(raw) is not None          # the fixed layout, not genpy
+    imu = convert.imu_from_bytes(raw, Imu._md5sum)
+    same_sample(imu.sample, convert.imu_sample_from_msg(Imu().deserialize(raw)))
+    assert imu.frame_id == msg.header.frame_id
+    w, a, o = msg.angular_velocity, msg.linear_acceleration, msg.orientation
+    np.testing.assert_array_equal(imu.values, (w.x, w.y, w.z, a.x, a.y, a.z, o.x, o.y, o.z, o.w))
+
+
+def test_imu_from_bytes_rejects_absent_rates_another_type_and_cut_off_bytes():
+    msg = next(imu_messages())
+    msg.angular_velocity_covariance = [-1.0] + [0.0] * 8
+    with pytest.raises(convert.RejectedMessage) as info:
+        convert.imu_from_bytes(serialised(msg), Imu._md5sum)
+    assert info.value.reason == 'no_angular_velocity'
+    with pytest.raises(convert.RejectedMessage) as info:
+        convert.imu_from_bytes(serialised(msg), Twist._md5sum)
+    assert info.value.reason == 'wrong_type'
+    for raw in (serialised(msg)[:-8], b'', b'\x00' * 20):
+        with pytest.raises(convert.RejectedMessage) as info:
+            convert.imu_from_bytes(raw, Imu._md5sum)
+        assert info.value.reason == 'malformed'
+
+
+def test_imu_from_bytes_with_a_frame_that_is_not_utf8_takes_genpy_and_agrees():
+    raw = bytearray(serialised(next(imu_messages())))
+    raw[16] = 0xff                                  # first byte of frame_id
+    assert bag_decode.imu_fields(bytes(raw)) is None
+    imu = convert.imu_from_bytes(bytes(raw), Imu._md5sum)
+    same_sample(imu.sample, convert.imu_sample_from_msg(Imu().deserialize(bytes(raw))))
+
+
+@pytest.mark.parametrize('names, positions, velocities', [
+    (['left_wheel_joint', 'right_wheel_joint'], [1.25, -2.5], [0.5, 0.25]),      # the contract
+    (['left_wheel_joint', 'right_wheel_joint'], [1.25, -2.5], []),
+    (['right_wheel_joint', 'left_wheel_joint'], [1.25, -2.5], []),               # other order
+    (['caster', 'right_wheel_joint', 'left_wheel_joint'], [9.0, 2.0, 1.0], [0.0, 0.0, 0.0]),
+])
+def test_wheel_angles_from_bytes_equal_the_message_path(names, positions, velocities):
+    msg = joint_state(names, positions, stamp=1700000000.987654321)
+    msg.velocity = velocities
+    raw = serialised(msg)
+    contract = names == ['left_wheel_joint', 'right_wheel_joint']
+    assert (bag_decode.joint_state_wheels(raw) is not None) == contract
+    assert convert.wheel_angles_from_bytes(raw, JointState._md5sum) == \
+        convert.wheel_angles_from_joint_state(JointState().deserialize(raw))
+
+
+def test_wheel_angles_from_bytes_reject_as_the_message_path_and_cut_off_bytes():
+    for names, positions, reason in ((['left_wheel_joint', 'rear'], [1.0, 2.0], 'missing_joint'),
+                                     (['left_wheel_joint', 'right_wheel_joint'], [1.0], 'length_mismatch')):
+        with pytest.raises(convert.RejectedMessage) as info:
+            convert.wheel_angles_from_bytes(serialised(joint_state(names, positions)), JointState._md5sum)
+        assert info.value.reason == reason
+    raw = serialised(joint_state(['left_wheel_joint', 'right_wheel_joint'], [1.0, 2.0]))
+    with pytest.raises(convert.RejectedMessage) as info:
+        convert.wheel_angles_from_bytes(raw, Imu._md5sum)
+    assert info.value.reason == 'wrong_type'
+    with pytest.raises(convert.RejectedMessage) as info:
+        convert.wheel_angles_from_bytes(raw[:30], JointState._md5sum)
+    assert info.value.reason == 'malformed'

@@ -238,6 +238,60 @@ def decode_odometry_batch(arr, start, length) -> list:
                                                   f[:, 48].tolist()))]
 
 
+# --------------------------------------------------------------------------- one message
+#: sensor_msgs/Imu's float64 after its header, in message order: orientation (x, y, z, w), its
+#: covariance (9), angular velocity (x, y, z), its covariance (9), linear acceleration (x, y, z),
+#: its covariance (9).
+IMU_FLOATS = 37
+_IMU_BODY = struct.Struct(f'<{IMU_FLOATS}d')
+_HEADER = struct.Struct('<3I')             # seq, stamp sec, stamp nsec; then frame_id's length
+_U32 = struct.Struct('<I')
+_TWO = struct.Struct('<2d')
+
+
+def _one_header(buf: bytes) -> tuple[float, str, int]:
+    """One message's std_msgs/Header: stamp (s), frame_id, where the body begins. struct.error
+    or UnicodeDecodeError where the bytes do not hold one."""
+    _, sec, nsec = _HEADER.unpack_from(buf, 0)
+    if nsec >= 10 ** 9:                    # genpy would carry it into the seconds first
+        raise struct.error('stamp nsec out of range')
+    (n,) = _U32.unpack_from(buf, 12)
+    body = 16 + n
+    if body > len(buf):
+        raise struct.error('frame_id runs past the message')
+    return sec + nsec * 1e-9, buf[16:body].decode('utf-8'), body
+
+
+def imu_fields(buf: bytes):
+    """One sensor_msgs/Imu's serialised bytes -> (stamp s, frame_id, its IMU_FLOATS float64 in
+    message order), or None where the bytes do not have exactly that layout."""
+    try:
+        stamp, frame_id, body = _one_header(buf)
+    except (struct.error, UnicodeDecodeError):
+        return None
+    if body + _IMU_BODY.size != len(buf):
+        return None
+    return stamp, frame_id, _IMU_BODY.unpack_from(buf, body)
+
+
+def joint_state_wheels(buf: bytes):
+    """One sensor_msgs/JointState's serialised bytes -> WheelAngles, or None where they are not
+    in the contract's layout (the two wheel names in its order, two positions, velocities and
+    efforts of any length adding up to the end)."""
+    try:
+        stamp, _, body = _one_header(buf)
+        pos_at = body + len(_WHEEL_NAMES)
+        if buf[body:pos_at] != _WHEEL_NAMES or _U32.unpack_from(buf, pos_at)[0] != 2:
+            return None
+        left, right = _TWO.unpack_from(buf, pos_at + 4)
+        vel_at = pos_at + 20
+        eff_at = vel_at + 4 + 8 * _U32.unpack_from(buf, vel_at)[0]
+        end = eff_at + 4 + 8 * _U32.unpack_from(buf, eff_at)[0]
+    except (struct.error, UnicodeDecodeError):
+        return None
+    return WheelAngles(stamp, left, right) if end == len(buf) else None
+
+
 #: kind -> (message type it needs, batch decoder); decoders take (arr, start, length, bag_time).
 DECODERS = {
     'imu': (MSG_IMU, lambda a, s, n, t: decode_imu_batch(a, s, n)),

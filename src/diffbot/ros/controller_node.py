@@ -261,6 +261,8 @@ class ControllerNode:
             self._driven.append(est.pose)
         if now - self._last_path_publish >= DRIVEN_PATH_PERIOD:
             self._last_path_publish = now
+            if not self.path_pub.get_num_connections():
+                return          # not latched: a message of up to path_poses poses for nobody
             msg = Path()
             msg.header.stamp = convert.sec_to_stamp(now)
             msg.header.frame_id = self.frames.odom

@@ -14,11 +14,15 @@ Frames and conventions (REP-103, REP-105, REP-145):
 
 A message that cannot be turned into a core value raises ``RejectedMessage`` with a short
 ``reason`` (the key nodes count rejections under) and a sentence for the log.
+
+The estimators take the sensors' messages as serialised bytes (``imu_from_bytes``,
+``wheel_angles_from_bytes``: subscribed as rospy.AnyMsg), decoded in the contract's fixed
+layout (diffbot.bag_decode) and by genpy otherwise, with the same result as the message paths.
 """
 from __future__ import annotations
 
 import math
-from typing import Optional, Sequence
+from typing import NamedTuple, Optional, Sequence
 
 import numpy as np
 import rospy
@@ -26,6 +30,7 @@ from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, TransformS
 from nav_msgs.msg import Odometry, Path
 from sensor_msgs.msg import Imu, JointState
 
+from diffbot import bag_decode
 from diffbot.trajectory import ReferencePoint, ReferenceSamples, TrackingError
 from diffbot.types import BodyTwist, Estimate, GroundTruth, ImuSample, Pose2D, WheelAngles
 
@@ -92,6 +97,28 @@ def wheel_angles_from_joint_state(msg: JointState) -> WheelAngles:
                        float(msg.position[i_right]))
 
 
+def wheel_angles_from_bytes(raw: bytes, md5sum: str) -> WheelAngles:
+    """A serialised sensor_msgs/JointState (``md5sum``: its connection's) -> WheelAngles, as
+    wheel_angles_from_joint_state. Rejected as there, and 'wrong_type' / 'malformed'."""
+    _check_type(JointState, md5sum)
+    angles = bag_decode.joint_state_wheels(raw)
+    return angles if angles is not None else wheel_angles_from_joint_state(_deserialize(JointState, raw))
+
+
+def _check_type(data_class, md5sum: str) -> None:
+    if md5sum != data_class._md5sum:
+        raise RejectedMessage('wrong_type', f'a publisher sends another type than {data_class._type} '
+                                            f'(md5sum {md5sum})')
+
+
+def _deserialize(data_class, raw: bytes):
+    try:
+        return data_class().deserialize(raw)
+    except Exception as exc:            # genpy raises struct.error, DeserializationError, ...
+        raise RejectedMessage('malformed', f'{data_class._type} of {len(raw)} bytes cannot be '
+                                           f'read ({type(exc).__name__}: {exc})') from None
+
+
 def joint_state_from_wheels(angles: WheelAngles,
                             velocities: Optional[tuple[float, float]] = None) -> JointState:
     """WheelAngles (rad) and optional wheel rates (left, right; rad/s) -> sensor_msgs/JointState."""
@@ -106,10 +133,9 @@ def joint_state_from_wheels(angles: WheelAngles,
 # ----------------------------------------------------------------------------- IMU
 def _cov3_from_msg(values: Sequence[float]) -> Optional[np.ndarray]:
     """A REP-145 3x3 covariance, or None when marked absent (-1) or unknown (all zero)."""
-    cov = np.asarray(values, dtype=float).reshape(3, 3)
-    if cov[0, 0] == -1.0 or not np.any(cov):
+    if values[0] == -1.0 or not any(values):
         return None
-    return cov
+    return np.array(values, dtype=float).reshape(3, 3)
 
 
 def _cov3_to_msg(cov: Optional[np.ndarray], absent: bool = False) -> list:
@@ -123,19 +149,50 @@ def imu_sample_from_msg(msg: Imu) -> ImuSample:
 
     Rejected (reason): 'no_angular_velocity' when the message marks its rates absent.
     """
-    if msg.angular_velocity_covariance[0] == -1.0:
+    o, w, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
+    return _imu_sample(stamp_to_sec(msg.header.stamp), (o.x, o.y, o.z, o.w), msg.orientation_covariance,
+                       (w.x, w.y, w.z), msg.angular_velocity_covariance, (a.x, a.y, a.z),
+                       msg.linear_acceleration_covariance)
+
+
+def _imu_sample(stamp: float, orientation: Sequence[float], orientation_cov: Sequence[float],
+                rate: Sequence[float], rate_cov: Sequence[float], acceleration: Sequence[float],
+                acceleration_cov: Sequence[float]) -> ImuSample:
+    """The fields of one sensor_msgs/Imu -> ImuSample; see imu_sample_from_msg."""
+    if rate_cov[0] == -1.0:
         raise RejectedMessage('no_angular_velocity', 'the IMU message marks its angular velocity '
                                                      'as absent (covariance[0] = -1)')
-    o, w, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
-    has_orientation = msg.orientation_covariance[0] != -1.0 and any((o.x, o.y, o.z, o.w))
-    has_acceleration = msg.linear_acceleration_covariance[0] != -1.0
+    has_orientation = orientation_cov[0] != -1.0 and any(orientation)
     return ImuSample(
-        stamp=stamp_to_sec(msg.header.stamp),
-        angular_velocity=np.array([w.x, w.y, w.z]),
-        angular_velocity_cov=_cov3_from_msg(msg.angular_velocity_covariance),
-        orientation=np.array([o.x, o.y, o.z, o.w]) if has_orientation else None,
-        orientation_cov=_cov3_from_msg(msg.orientation_covariance) if has_orientation else None,
-        linear_acceleration=np.array([a.x, a.y, a.z]) if has_acceleration else None)
+        stamp=stamp,
+        angular_velocity=np.array(rate, dtype=float),
+        angular_velocity_cov=_cov3_from_msg(rate_cov),
+        orientation=np.array(orientation, dtype=float) if has_orientation else None,
+        orientation_cov=_cov3_from_msg(orientation_cov) if has_orientation else None,
+        linear_acceleration=np.array(acceleration, dtype=float) if acceleration_cov[0] != -1.0 else None)
+
+
+class ImuMessage(NamedTuple):
+    """What an estimator takes from one sensor_msgs/Imu: the sample, the message's frame, and
+    the numbers a stuck sensor repeats (rates, accelerations, orientation x y z w)."""
+    sample: ImuSample
+    frame_id: str
+    values: tuple
+
+
+def imu_from_bytes(raw: bytes, md5sum: str) -> ImuMessage:
+    """A serialised sensor_msgs/Imu (``md5sum``: its connection's) -> ImuMessage, the sample as
+    imu_sample_from_msg makes it. Rejected as there, and 'wrong_type' / 'malformed'."""
+    _check_type(Imu, md5sum)
+    fields = bag_decode.imu_fields(raw)
+    if fields is None:
+        msg = _deserialize(Imu, raw)
+        w, a, o = msg.angular_velocity, msg.linear_acceleration, msg.orientation
+        return ImuMessage(imu_sample_from_msg(msg), msg.header.frame_id,
+                          (w.x, w.y, w.z, a.x, a.y, a.z, o.x, o.y, o.z, o.w))
+    stamp, frame_id, f = fields
+    sample = _imu_sample(stamp, f[0:4], f[4:13], f[13:16], f[16:25], f[25:28], f[28:37])
+    return ImuMessage(sample, frame_id, f[13:16] + f[25:28] + f[0:4])
 
 
 def imu_msg_from_sample(sample: ImuSample, frame_id: str = 'imu_link') -> Imu:
@@ -197,18 +254,16 @@ def twist_from_body_twist(cmd: BodyTwist) -> Twist:
 
 
 # ----------------------------------------------------------------------------- odometry
-def _embed(cov6: np.ndarray, small: np.ndarray, indices: Sequence[int]) -> None:
-    small = np.asarray(small, dtype=float)
-    small = 0.5 * (small + small.T)
+def _planar_covariance(small: np.ndarray, indices: Sequence[int], planar_variance: float) -> list:
+    """A 6x6 covariance, row-major: ``small`` (made symmetric) at rows and columns ``indices``,
+    ``planar_variance`` on the rest of the diagonal, zero elsewhere."""
+    small = np.asarray(small, dtype=float).tolist()
+    cov6 = [0.0] * 36
+    cov6[::7] = [float(planar_variance)] * 6
     for a, i in enumerate(indices):
         for b, j in enumerate(indices):
-            cov6[i, j] = small[a, b]
-
-
-def _planar_covariance(small: np.ndarray, indices: Sequence[int], planar_variance: float) -> list:
-    cov6 = np.diag(np.full(6, planar_variance))
-    _embed(cov6, small, indices)
-    return [float(c) for c in cov6.reshape(36)]
+            cov6[6 * i + j] = 0.5 * (small[a][b] + small[b][a])
+    return cov6
 
 
 def odometry_from_estimate(est: Estimate, frame_id: str = 'odom', child_frame_id: str = 'base_link',
@@ -255,13 +310,16 @@ def estimate_from_odometry(msg: Odometry, source: str = '') -> Estimate:
     values = (p.x, p.y, q.x, q.y, q.z, q.w, t.linear.x, t.angular.z)
     if not all(math.isfinite(v) for v in values):
         raise RejectedMessage('non_finite', 'the odometry pose or twist holds NaN or inf')
-    pose_cov6 = np.asarray(msg.pose.covariance, dtype=float).reshape(6, 6)
-    twist_cov6 = np.asarray(msg.twist.covariance, dtype=float).reshape(6, 6)
     return Estimate(stamp=stamp_to_sec(msg.header.stamp), x=float(p.x), y=float(p.y),
                     theta=quaternion_to_yaw(q), v=float(t.linear.x), omega=float(t.angular.z),
-                    pose_cov=pose_cov6[np.ix_(POSE_INDICES, POSE_INDICES)].copy(),
-                    twist_cov=twist_cov6[np.ix_(TWIST_INDICES, TWIST_INDICES)].copy(),
+                    pose_cov=_planar_block(msg.pose.covariance, POSE_INDICES),
+                    twist_cov=_planar_block(msg.twist.covariance, TWIST_INDICES),
                     source=source or msg.child_frame_id)
+
+
+def _planar_block(cov6: Sequence[float], indices: Sequence[int]) -> np.ndarray:
+    """Rows and columns ``indices`` of a row-major 6x6 covariance, as a float array."""
+    return np.array([[cov6[6 * i + j] for j in indices] for i in indices], dtype=float)
 
 
 def transform_from_pose(stamp: float, pose: Pose2D, frame_id: str, child_frame_id: str

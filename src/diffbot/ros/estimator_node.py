@@ -11,17 +11,24 @@ broadcast odom -> base_link; exactly one estimator of a graph does). For another
 yaw), ``~imu_mount`` ('' the configured mount, 'tf' base_link -> the IMU messages' frame from
 /tf_static, or "YAW PITCH ROLL" in radians), ``~odom_combined_topic`` (robot_pose_ekf's
 geometry_msgs/PoseWithCovarianceStamped output; '' off).
-Subscribes: joint_states (sensor_msgs/JointState), imu (sensor_msgs/Imu), cmd_vel
+Subscribes: joint_states (sensor_msgs/JointState), imu (sensor_msgs/Imu; both taken as bytes,
+rospy.AnyMsg, and decoded by diffbot.ros.convert: a publisher of another type is rejected and
+counted, 'wrong_type'), cmd_vel
 (geometry_msgs/Twist, stamped on arrival with this node's clock, as a bag records it), and the
 odometry topic when set.
 Publishes: nav_msgs/Odometry, pose in odom (origin at the robot's start) and twist in base_link,
 with their covariances; at most ``publish_rate`` estimates per second of message time; and
 /diagnostics (below).
 
-Each message is converted once in its subscriber's thread and queued; one worker thread puts the
-readings in stamp order (diffbot.estimation.ordering: how the topics' threads interleave does not
-matter; a command counts at its arrival) and feeds the pipeline, in the order
-``python -m diffbot replay`` uses for a bag, so that online and offline estimates agree.
+Each message is converted once in its subscriber's thread and put in the inbox, in arrival
+order; the readings of the inbox are put in stamp order (diffbot.estimation.ordering: how the
+topics' threads interleave does not matter; a command counts at its arrival) and fed to the
+pipeline, in the order ``python -m diffbot replay`` uses for a bag, so that online and offline
+estimates agree. One thread at a time feeds, the subscriber thread that finds the feed lock
+free; one that finds it taken leaves its reading to the holder, which looks at the inbox again
+after letting go: no subscriber thread waits for another and no thread is woken per message
+(a worker thread woken for each of the ~370 messages a second cost more than the filter;
+docs/performance.md).
 
 Health (diffbot.diagnostics, configuration /diffbot/diagnostics): every input topic has a
 monitor (rate, age, delay, rejections; the IMU also frozen and clipped readings, the encoders
@@ -42,17 +49,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import queue
 import threading
 import time
-from collections import Counter
+from collections import Counter, deque
 from typing import Optional
 
 import rospy
 import tf2_ros
 from geometry_msgs.msg import PoseWithCovarianceStamped, Twist
 from nav_msgs.msg import Odometry
-from sensor_msgs.msg import Imu, JointState
 
 from diffbot.diagnostics import FROZEN, ClockMonitor, Health, Level, SensorMonitor, estimator_health
 from diffbot.estimation import ESTIMATORS, EstimationConfig, make_pipeline
@@ -65,9 +70,8 @@ from diffbot.ros.runner import run_node
 from diffbot.ros.watchdog import publisher
 from diffbot.types import Estimate
 
-INBOX_FACTOR = 5               # readings waiting for the worker: this many subscriber queues
+INBOX_FACTOR = 5               # readings the inbox holds: this many subscriber queues
 HEALTH_PERIOD = 0.1            # s of wall time between health evaluations (published when due)
-SYNC_PERIOD = 0.25             # s of wall time between copies of the pipeline's rejection counts
 MOVING = 1e-3                  # m/s or rad/s: a command above this should make the wheels turn
 
 #: Which input stream a rejection key (``prefix/reason``) of the pipeline or its filter is about.
@@ -102,23 +106,25 @@ class EstimatorNode:
         self.pipeline = make_pipeline(self.name, geometry, estimation, mount=mount)
         self.reorder_wait = estimation.reorder_wait
         self.clock_jump_back = estimation.ekf.clock_jump_back
+        # ROS time, s: rospy.get_time's value, without its Time object off simulated time
+        self._now = rospy.get_time if rospy.get_param('/use_sim_time', False) else time.time
         self.tf_buffer = None
         if self.mount_source == 'tf':
             self.tf_buffer = tf2_ros.Buffer()
             self._tf_listener = tf2_ros.TransformListener(self.tf_buffer)
         self.rejected: Counter = Counter()       # readings this node did not feed, by reason
         self._count_lock = threading.Lock()
+        self._feed_lock = threading.Lock()       # one reading at a time through ordering and pipeline
         self._last_bucket: Optional[int] = None
         self.order = OrderedInput([self.pipeline], self.reorder_wait)
-        self._inbox: queue.Queue = queue.Queue(maxsize=INBOX_FACTOR * self.config.queue_size)
+        self._inbox: deque = deque()             # (stream, stamp, reading) waiting to be fed
+        self._inbox_size = INBOX_FACTOR * self.config.queue_size
         self.inbox_max = 0                       # deepest the inbox has been
         self.published = 0                       # estimates published
         self.resets = 0                          # clock jumps back handled
         self._newest = -math.inf                 # newest sensor stamp taken, s
         self._latest: Optional[Estimate] = None  # newest estimate, for the diagnostics
-        self._rejections: dict = {}              # the pipeline's counts, copied by the worker
         self._moving = False                     # the last command asks the wheels to turn
-        self._worker = threading.Thread(target=self._work, name='estimator', daemon=True)
         self._reporter = threading.Thread(target=self._report, name='diagnostics', daemon=True)
         q = self.config.queue_size
         self.odom_pub = publisher(self.pose_topic, Odometry, queue_size=q)
@@ -128,7 +134,7 @@ class EstimatorNode:
         self.watchdog = ReachableWatchdog(ros.watchdog.period, ros.watchdog.checks)
         self.monitors: dict[str, SensorMonitor] = {}
         if use_joint_states:
-            self._watch('joint_states', ros.topics.joint_states, JointState, self.on_joint_state, q,
+            self._watch('joint_states', ros.topics.joint_states, rospy.AnyMsg, self.on_joint_state, q,
                         diagnostics.joint_states, PLANT_CHECK,
                         frozen_hint='while a motion is commanded: both wheels are blocked, or the '
                                     'encoders or their driver are stuck; see the plant\'s '
@@ -137,7 +143,7 @@ class EstimatorNode:
         if odom_topic:
             self._watch('odometry', odom_topic, Odometry, self.on_odometry, q, diagnostics.odometry,
                         'is the base driver running?')
-        self._watch('imu', ros.topics.imu, Imu, self.on_imu, q, diagnostics.imu,
+        self._watch('imu', ros.topics.imu, rospy.AnyMsg, self.on_imu, q, diagnostics.imu,
                     'is the IMU node (or the simulated plant) running and the link up?')
         self._watch('cmd_vel', ros.topics.cmd_vel, Twist, self.on_cmd_vel, q, diagnostics.cmd_vel,
                     'is the controller running?')
@@ -148,7 +154,6 @@ class EstimatorNode:
         self.clock = (ClockMonitor(diagnostics.clock_stall, self.clock_jump_back)
                       if rospy.get_param('/use_sim_time', False) else None)
         self.watchdog.start()
-        self._worker.start()
         self._reporter.start()
         rospy.on_shutdown(self._summary)
         rospy.loginfo(f'{self.name} estimator publishing {rospy.resolve_name(self.pose_topic)}'
@@ -162,39 +167,38 @@ class EstimatorNode:
         self.watchdog.subscribe(topic, data_class, callback, queue_size)
 
     # -------------------------------------------------------------------- inputs
-    def on_joint_state(self, msg: JointState) -> None:
-        now = rospy.get_time()
+    def on_joint_state(self, msg: rospy.AnyMsg) -> None:
+        now = self._now()
         monitor = self.monitors['joint_states']
         try:
-            angles = convert.wheel_angles_from_joint_state(msg)
+            angles = convert.wheel_angles_from_bytes(msg._buff, msg._connection_header.get('md5sum', ''))
         except convert.RejectedMessage as exc:
             monitor.rejected(exc.reason, now)
             return self._reject('joint_states', exc)
         monitor.reading(now, angles.stamp, (angles.left, angles.right), changing=self._moving)
         self._take('wheels', angles.stamp, angles)
 
-    def on_imu(self, msg: Imu) -> None:
-        now = rospy.get_time()
+    def on_imu(self, msg: rospy.AnyMsg) -> None:
+        now = self._now()
         monitor = self.monitors['imu']
         try:
-            sample = convert.imu_sample_from_msg(msg)
+            imu = convert.imu_from_bytes(msg._buff, msg._connection_header.get('md5sum', ''))
         except convert.RejectedMessage as exc:
             monitor.rejected(exc.reason, now)
             return self._reject('imu', exc)
-        w, a, o = msg.angular_velocity, msg.linear_acceleration, msg.orientation
-        verdict = monitor.reading(now, sample.stamp, (w.x, w.y, w.z, a.x, a.y, a.z, o.x, o.y, o.z, o.w),
-                                  ranged=(w.x, w.y, w.z))
+        sample = imu.sample
+        verdict = monitor.reading(now, sample.stamp, imu.values, ranged=imu.values[:3])
         if verdict == FROZEN:          # stale values, orientation included: not fused
             count = self._count('imu/frozen')
             rospy.logwarn_throttle(5.0, f'{self.name}: the IMU repeats the same reading: not fused '
                                         f'({count} so far); see /diagnostics')
             return
         if self.tf_buffer is not None:
-            self._mount_from_tf(msg.header.frame_id)
+            self._mount_from_tf(imu.frame_id)
         self._take('imu', sample.stamp, sample)
 
     def on_odometry(self, msg: Odometry) -> None:
-        now = rospy.get_time()
+        now = self._now()
         twist = convert.body_twist_from_odometry(msg)
         self.monitors['odometry'].reading(now, twist.stamp)
         self._take('odometry', twist.stamp, twist)
@@ -214,7 +218,7 @@ class EstimatorNode:
                       f'{self.pipeline.mount.config}')
 
     def on_cmd_vel(self, msg: Twist) -> None:
-        now = rospy.get_time()
+        now = self._now()
         if now <= 0.0:          # use_sim_time and no /clock yet
             return
         cmd = convert.body_twist_from_twist(msg, now)
@@ -223,41 +227,40 @@ class EstimatorNode:
         self._take('cmd_vel', now, cmd)
 
     def _take(self, stream: str, stamp: float, reading) -> None:
-        try:
-            self._inbox.put_nowait((stream, stamp, reading))
-        except queue.Full:          # the worker cannot keep up: drop, count, say so
+        if len(self._inbox) >= self._inbox_size:    # feeding cannot keep up: drop, count, say so
             self._count(f'{stream}/backlog')
-            rospy.logwarn_throttle(5.0, f'{self.name}: {self._inbox.qsize()} readings waiting; '
+            rospy.logwarn_throttle(5.0, f'{self.name}: {len(self._inbox)} readings waiting; '
                                         f'dropping {stream} readings')
+            return
+        self._inbox.append((stream, stamp, reading))
+        self._drain()
 
-    # -------------------------------------------------------------------- the worker
-    def _work(self) -> None:
-        """The one thread that orders the readings and runs the pipeline."""
-        next_sync = 0.0
-        while not rospy.is_shutdown():
+    def _drain(self) -> None:
+        """Feed the inbox's readings, oldest first, if no other thread does (the module docstring)."""
+        while self._inbox and self._feed_lock.acquire(blocking=False):
             try:
-                stream, stamp, reading = self._inbox.get(timeout=0.5)
-            except queue.Empty:
-                self._sync_rejections()
-                continue
-            depth = self._inbox.qsize()
-            if depth > self.inbox_max:
-                self.inbox_max = depth
-            if stream != 'cmd_vel':
-                if stamp < self._newest - self.clock_jump_back and \
-                        rospy.get_time() < self._newest - self.clock_jump_back:
-                    self._start_over(stamp)
-                elif stamp > self._newest:
-                    self._newest = stamp
-            try:
-                for _, estimate in self.order.push(stream, reading, arrival=stamp):
-                    self._latest = estimate
-                    self._publish(estimate)
+                while self._inbox:
+                    stream, stamp, reading = self._inbox.popleft()
+                    depth = len(self._inbox)
+                    if depth > self.inbox_max:
+                        self.inbox_max = depth
+                    self._feed(stream, stamp, reading)
             except rospy.ROSException:      # publishing while shutting down
-                return
-            if time.monotonic() >= next_sync:
-                next_sync = time.monotonic() + SYNC_PERIOD
-                self._sync_rejections()
+                pass
+            finally:
+                self._feed_lock.release()
+
+    def _feed(self, stream: str, stamp: float, reading) -> None:
+        """Order the reading, run the pipeline on what the ordering releases, publish."""
+        if stream != 'cmd_vel':
+            if stamp < self._newest - self.clock_jump_back and \
+                    rospy.get_time() < self._newest - self.clock_jump_back:
+                self._start_over(stamp)
+            elif stamp > self._newest:
+                self._newest = stamp
+        for _, estimate in self.order.push(stream, reading, arrival=stamp):
+            self._latest = estimate
+            self._publish(estimate)
 
     def _start_over(self, stamp: float) -> None:
         """The clock jumped back (a reading stamped well before the newest one while ROS time
@@ -268,24 +271,24 @@ class EstimatorNode:
                       f'{stamp:.3f} s (a restarted simulation or a looping bag): starting the '
                       f'estimate over')
         dropped = 0
-        while True:
-            try:
-                self._inbox.get_nowait()
-                dropped += 1
-            except queue.Empty:
-                break
+        while self._inbox:
+            self._inbox.popleft()
+            dropped += 1
         self._count('clock/dropped_on_reset', dropped)
         self.order = OrderedInput([self.pipeline], self.reorder_wait)
         self._last_bucket = None
         self._newest = stamp
         self._latest = None
 
-    def _sync_rejections(self) -> None:
-        """Copy the pipeline's rejection counts (read by the diagnostics thread)."""
-        counts = dict(self.pipeline.rejections)
-        if self.order.dropped_old:
-            counts['order/out_of_order'] = self.order.dropped_old
-        self._rejections = counts
+    def _pipeline_rejections(self) -> dict:
+        """The pipeline's and the ordering's rejection counts so far (for the diagnostics
+        thread; readings that came while it held the feed lock are fed after)."""
+        with self._feed_lock:
+            counts = dict(self.pipeline.rejections)
+            if self.order.dropped_old:
+                counts['order/out_of_order'] = self.order.dropped_old
+        self._drain()
+        return counts
 
     def _summary(self) -> None:
         rejected = dict(self.pipeline.rejections + self.rejected)
@@ -301,7 +304,7 @@ class EstimatorNode:
 
     def _count(self, key: str, n: int = 1) -> int:
         """Count ``n`` readings not fed under ``key``; the total so far."""
-        with self._count_lock:       # the topics' threads, the worker and the diagnostics
+        with self._count_lock:       # the topics' threads and the diagnostics
             self.rejected[key] += n
             return self.rejected[key]
 
@@ -335,19 +338,20 @@ class EstimatorNode:
         while not rospy.is_shutdown():
             time.sleep(HEALTH_PERIOD)
             now = rospy.get_time()
-            counts = self._rejections
+            counts = self._pipeline_rejections()
             for key, total in counts.items():
                 stream = REJECTION_STREAMS.get(key.split('/', 1)[0])
                 if stream in self.monitors and total > synced[key]:
                     self.monitors[stream].rejected(key, now, total - synced[key])
                 synced[key] = total
             try:
-                self.diagnostics.update(now, self.healths(now))
+                self.diagnostics.update(now, self.healths(now, counts))
             except rospy.ROSException:
                 return
 
-    def healths(self, now: float) -> list[Health]:
+    def healths(self, now: float, rejections: dict) -> list[Health]:
         """The estimate's health first, then each input's, then the clock's (under sim time).
+        rejections: the pipeline's counts (``_pipeline_rejections``).
 
         While a simulated clock stands still, the inputs are judged as if it ran on at the
         wall's pace: they are silent for that long."""
@@ -362,9 +366,9 @@ class EstimatorNode:
         with self._count_lock:
             own = dict(self.rejected)
         extra = [('estimator', self.name), ('published', str(self.published)),
-                 ('inbox', str(self._inbox.qsize())), ('inbox_max', str(self.inbox_max)),
+                 ('inbox', str(len(self._inbox))), ('inbox_max', str(self.inbox_max)),
                  ('clock_resets', str(self.resets))]
-        extra += [(f'rejected/{k}', str(v)) for k, v in sorted({**self._rejections, **own}.items())]
+        extra += [(f'rejected/{k}', str(v)) for k, v in sorted({**rejections, **own}.items())]
         estimate = estimator_health('estimate', {s: inputs[s] for s in self.fused}, self._latest, extra)
         return [estimate] + list(inputs.values()) + ([clock] if clock is not None else [])
 
