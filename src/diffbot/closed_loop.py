@@ -15,6 +15,7 @@ import numpy as np
 
 from diffbot.control import ControlConfig, load_control_config, make_controller
 from diffbot.estimation import EstimationConfig, make_pipeline
+from diffbot.estimation.pipeline import SENSORS_USED as pipeline_sensors
 from diffbot.kinematics import wheels_from_body
 from diffbot.metrics import estimation_metrics
 from diffbot.sim.scenario import Scenario
@@ -27,10 +28,8 @@ RUN_HEADER = ['t', 'true_x', 'true_y', 'true_theta', 'est_x', 'est_y', 'est_thet
 REFERENCE_HEADER = ['s', 'x', 'y', 'theta', 'kappa', 'v']
 ESTIMATOR_CHOICES = ('ekf', 'dead_reckoning', 'ekf_paper', 'truth')
 # The sensors each estimator takes readings from; the simulator skips the others, which leaves
-# the run unchanged (diffbot.sim.simulator.Simulator) and saves their cost: 'truth' reads none,
-# dead reckoning no IMU (its on_yaw ignores every sample).
-SENSORS_USED = {'ekf': ('encoders', 'imu'), 'ekf_paper': ('encoders', 'imu'),
-                'dead_reckoning': ('encoders',), 'truth': ()}
+# the run unchanged (diffbot.sim.simulator.Simulator) and saves their cost: 'truth' reads none.
+SENSORS_USED = {**pipeline_sensors, 'truth': ()}
 SETTLE_TIME = 1.0   # s the run goes on after the controller is done, to show that it stays stopped
 STANDSTILL = 2.0    # s the robot stands still at the start, as on the real robot while the gyro
                     # bias is calibrated; the estimator learns the bias, the controller waits

@@ -25,6 +25,10 @@ from diffbot.types import BodyTwist, Estimate, ImuSample, Pose2D, WheelAngles, W
 
 ESTIMATORS = ('ekf', 'dead_reckoning', 'ekf_paper')
 
+#: The sensors each estimator takes readings from: dead reckoning integrates the encoders alone
+#: (its IMU door ignores every sample), so a node or a simulation need not read the IMU for it.
+SENSORS_USED = {'ekf': ('encoders', 'imu'), 'ekf_paper': ('encoders', 'imu'), 'dead_reckoning': ('encoders',)}
+
 #: Beyond these a reading is not physical for a small ground robot: rejected, not integrated.
 MAX_SPEED = 20.0          # m/s, body or wheel
 MAX_RATE = 50.0           # rad/s, body yaw rate (a 2000 deg/s gyro saturates at 35)

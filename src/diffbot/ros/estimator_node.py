@@ -61,6 +61,7 @@ from nav_msgs.msg import Odometry
 
 from diffbot.diagnostics import FROZEN, ClockMonitor, Health, Level, SensorMonitor, estimator_health
 from diffbot.estimation import ESTIMATORS, EstimationConfig, make_pipeline
+from diffbot.estimation.pipeline import SENSORS_USED
 from diffbot.estimation.imu_mount import ImuMount, parse_mount
 from diffbot.estimation.ordering import OrderedInput
 from diffbot.kinematics import RobotGeometry
@@ -143,13 +144,13 @@ class EstimatorNode:
         if odom_topic:
             self._watch('odometry', odom_topic, Odometry, self.on_odometry, q, diagnostics.odometry,
                         'is the base driver running?')
-        self._watch('imu', ros.topics.imu, rospy.AnyMsg, self.on_imu, q, diagnostics.imu,
-                    'is the IMU node (or the simulated plant) running and the link up?')
+        if 'imu' in SENSORS_USED[self.name]:     # dead reckoning does not read it at all
+            self._watch('imu', ros.topics.imu, rospy.AnyMsg, self.on_imu, q, diagnostics.imu,
+                        'is the IMU node (or the simulated plant) running and the link up?')
         self._watch('cmd_vel', ros.topics.cmd_vel, Twist, self.on_cmd_vel, q, diagnostics.cmd_vel,
                     'is the controller running?')
-        # The sensors the estimator fuses (dead reckoning ignores the IMU; commands are inputs).
-        self.fused = [s for s in ('joint_states', 'odometry', 'imu') if s in self.monitors
-                      and not (s == 'imu' and self.name == 'dead_reckoning')]
+        # The sensors the estimator fuses (commands are inputs).
+        self.fused = [s for s in ('joint_states', 'odometry', 'imu') if s in self.monitors]
         self.diagnostics = DiagnosticsPublisher(diagnostics.period, self.name)
         self.clock = (ClockMonitor(diagnostics.clock_stall, self.clock_jump_back)
                       if rospy.get_param('/use_sim_time', False) else None)
