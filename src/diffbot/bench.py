@@ -246,7 +246,9 @@ def bench_ekf(size: BenchSize) -> tuple[list, list]:
     enc, gyro, cmds = _drive_measurements(size.ekf_steps)
     paper_period = 0.01                    # one paper step per measurement pair, like the others
 
-    def run_filter(filt):
+    def run_filter(filt, predict=True):
+        """predict: predict to each stamp first; the paper's filter predicts in its own fixed-period
+        loop inside update (eqs 8-12), so it is only updated."""
         filt.set_command(cmds[0])
         filt.update(enc[0])
         filt.update(gyro[0])
@@ -254,22 +256,9 @@ def bench_ekf(size: BenchSize) -> tuple[list, list]:
         for e, g, c in zip(enc[1:], gyro[1:], cmds[1:]):
             filt.set_command(c)
             t0 = _cpu()
-            filt.predict(e.stamp)
+            if predict:
+                filt.predict(e.stamp)
             filt.update(e)
-            filt.update(g)
-            times.append(_cpu() - t0)
-        return times
-
-    def run_paper():
-        filt = PaperEkf(geometry, replace(PaperEkfConfig(), period=paper_period))
-        filt.set_command(cmds[0])
-        filt.update(enc[0])
-        filt.update(gyro[0])
-        times = []
-        for e, g, c in zip(enc[1:], gyro[1:], cmds[1:]):
-            filt.set_command(c)
-            t0 = _cpu()
-            filt.update(e)            # its fixed-period loop: predict, encoder and gyro updates
             filt.update(g)
             times.append(_cpu() - t0)
         return times
@@ -289,7 +278,9 @@ def bench_ekf(size: BenchSize) -> tuple[list, list]:
 
     names = {'ekf': lambda: run_filter(Ekf(geometry, config.ekf)),
              'ekf_dense': lambda: run_filter(DenseEkf(geometry, config.ekf)),
-             'ekf_paper': run_paper, 'filterpy': run_filterpy}
+             'ekf_paper': lambda: run_filter(PaperEkf(geometry, replace(PaperEkfConfig(), period=paper_period)),
+                                             predict=False),
+             'filterpy': run_filterpy}
     notes = {'ekf': "diffbot's EKF (6 states, Joseph form, gating)",
              'ekf_dense': 'the same model written densely as the original code (np.linalg.inv per update)',
              'ekf_paper': "the paper's filter as its code ran it (5 states, eqs 8-12, inv per update)",
