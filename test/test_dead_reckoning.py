@@ -58,3 +58,27 @@ def test_odometry_twist_is_integrated_between_messages():
         dr.on_odometry(BodyTwist(10.0 + 0.1 * k, 0.5, 0.0))
     e = dr.estimate()
     assert (e.x, e.y) == pytest.approx((5.0, 0.0), abs=1e-9)
+
+
+def test_the_compiled_step_is_the_arc_and_its_jacobians_in_numpy():
+    # move / wheel_arc (numba) against the same equations in numpy: kinematics.arc_step and
+    # arc_step_jacobians, P' = F P F^T + G (M W M^T) G^T
+    from diffbot.estimation.dead_reckoning import move, wheel_arc
+    from diffbot.kinematics import arc_step, arc_step_jacobians, wheel_to_arc_matrix
+    rng = np.random.default_rng(7)
+    M = wheel_to_arc_matrix(GEOM.track_width)
+    for d_right, d_left in [(0.01, 0.01), (0.01, -0.01), (0.0, 0.0)] + [tuple(rng.normal(0, 0.01, 2)) for _ in range(20)]:
+        pose = rng.normal(0, 1, 3)
+        A = rng.normal(0, 0.01, (3, 3))
+        P = A @ A.T
+        ds, dtheta, Q_arc = wheel_arc(d_right, d_left, M, 1e-4, 2e-4)
+        Q_expected = M @ np.diag([1e-4 * abs(d_right), 2e-4 * abs(d_left)]) @ M.T
+        np.testing.assert_allclose((ds, dtheta), M @ (d_right, d_left), rtol=0, atol=1e-15)
+        np.testing.assert_allclose(Q_arc, Q_expected, rtol=1e-14, atol=1e-22)
+        F, G = arc_step_jacobians(pose[2], ds, dtheta)
+        P_expected = F @ P @ F.T + G @ Q_expected @ G.T
+        pose_expected = arc_step(*pose, ds, dtheta)
+        move(pose, P, ds, dtheta, Q_arc)
+        np.testing.assert_allclose(pose, pose_expected, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(P, P_expected, rtol=1e-12, atol=1e-20)
+        np.testing.assert_array_equal(P, P.T)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import rospy
 from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, JointState
 
 from diffbot import bag_decode
@@ -281,3 +282,52 @@ def test_wheel_angles_from_bytes_reject_as_the_message_path_and_cut_off_bytes():
     with pytest.raises(convert.RejectedMessage) as info:
         convert.wheel_angles_from_bytes(raw[:30], JointState._md5sum)
     assert info.value.reason == 'malformed'
+
+
+def same_estimate(a: Estimate, b: Estimate) -> None:
+    assert (a.stamp, a.x, a.y, a.theta, a.v, a.omega, a.source) == \
+        (b.stamp, b.x, b.y, b.theta, b.v, b.omega, b.source)
+    np.testing.assert_array_equal(a.pose_cov, b.pose_cov)
+    np.testing.assert_array_equal(a.twist_cov, b.twist_cov)
+
+
+def odometry_messages():
+    """Odometry as the estimators publish it, and with another child frame and a NaN twist
+    covariance entry (carried as it is)."""
+    est = make_estimate()
+    yield convert.odometry_from_estimate(est)
+    msg = convert.odometry_from_estimate(est, 'odom', 'a_much_longer_child_frame')
+    msg.header.stamp = rospy.Time(1700000000, 987654321)
+    msg.twist.covariance = [float('nan')] + list(msg.twist.covariance[1:])
+    yield msg
+
+
+@pytest.mark.parametrize('msg', list(odometry_messages()))
+def test_estimate_from_odometry_bytes_equals_the_message_path(msg):
+    raw = serialised(msg)
+    assert bag_decode.odometry_fields(raw) is not None      # the fixed layout, not genpy
+    same_estimate(convert.estimate_from_odometry_bytes(raw, Odometry._md5sum),
+                  convert.estimate_from_odometry(Odometry().deserialize(raw)))
+    same_estimate(convert.estimate_from_odometry_bytes(raw, Odometry._md5sum, 'ekf'),
+                  convert.estimate_from_odometry(Odometry().deserialize(raw), 'ekf'))
+
+
+def test_estimate_from_odometry_bytes_rejects_as_the_message_path_and_cut_off_bytes():
+    msg = next(odometry_messages())
+    msg.twist.twist.angular.z = float('inf')
+    for reason, raw, md5 in (('non_finite', serialised(msg), Odometry._md5sum),
+                             ('wrong_type', serialised(msg), Imu._md5sum),
+                             ('malformed', serialised(msg)[:-8], Odometry._md5sum),
+                             ('malformed', b'\x00' * 20, Odometry._md5sum)):
+        with pytest.raises(convert.RejectedMessage) as info:
+            convert.estimate_from_odometry_bytes(raw, md5)
+        assert info.value.reason == reason
+
+
+def test_estimate_from_odometry_bytes_with_a_child_frame_that_is_not_utf8_takes_genpy_and_agrees():
+    msg = next(odometry_messages())
+    raw = bytearray(serialised(msg))
+    raw[16 + len(msg.header.frame_id) + 4] = 0xff          # first byte of child_frame_id
+    assert bag_decode.odometry_fields(bytes(raw)) is None
+    same_estimate(convert.estimate_from_odometry_bytes(bytes(raw), Odometry._md5sum, 'ekf'),
+                  convert.estimate_from_odometry(Odometry().deserialize(bytes(raw)), 'ekf'))

@@ -274,6 +274,28 @@ def imu_fields(buf: bytes):
     return stamp, frame_id, _IMU_BODY.unpack_from(buf, body)
 
 
+#: nav_msgs/Odometry's float64 after its child_frame_id, in message order: pose position (x, y,
+#: z), orientation (x, y, z, w), its covariance (36), twist linear (x, y, z), angular (x, y, z),
+#: its covariance (36).
+ODOMETRY_FLOATS = 85
+_ODOMETRY_BODY = struct.Struct(f'<{ODOMETRY_FLOATS}d')
+
+
+def odometry_fields(buf: bytes):
+    """One nav_msgs/Odometry's serialised bytes -> (stamp s, frame_id, child_frame_id, its
+    ODOMETRY_FLOATS float64 in message order), or None where the bytes do not have that layout."""
+    try:
+        stamp, frame_id, body = _one_header(buf)
+        (n,) = _U32.unpack_from(buf, body)
+        at = body + 4 + n
+        child_frame_id = buf[body + 4:at].decode('utf-8')
+    except (struct.error, UnicodeDecodeError):
+        return None
+    if at + _ODOMETRY_BODY.size != len(buf):
+        return None
+    return stamp, frame_id, child_frame_id, _ODOMETRY_BODY.unpack_from(buf, at)
+
+
 def joint_state_wheels(buf: bytes):
     """One sensor_msgs/JointState's serialised bytes -> WheelAngles, or None where they are not
     in the contract's layout (the two wheel names in its order, two positions, velocities and

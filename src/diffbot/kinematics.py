@@ -2,6 +2,8 @@
 
 Frames follow REP-103: base_link x forward, y left; theta counter-clockwise from the odom x axis.
 The track width W is the distance between the wheels' contact points (the paper's 2l in eq 4).
+The arc functions (``register_jitable``) are plain Python and can also be called from numba-compiled
+code: the dead-reckoning and simulator kernels use these same functions.
 """
 from __future__ import annotations
 
@@ -10,6 +12,7 @@ from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
+from numba.extending import register_jitable
 
 from diffbot.types import WheelAngles, WheelMotion, WheelTicks
 
@@ -78,6 +81,7 @@ def wheels_from_body(v: float, omega: float, track_width: float) -> tuple[float,
     return v + half, v - half
 
 
+@register_jitable
 def sinc(u: float) -> float:
     """sin(u)/u, smooth through 0."""
     if abs(u) < 1e-4:
@@ -85,6 +89,7 @@ def sinc(u: float) -> float:
     return math.sin(u) / u
 
 
+@register_jitable
 def dsinc(u: float) -> float:
     """Derivative of sin(u)/u, smooth through 0."""
     if abs(u) < 1e-4:
@@ -92,6 +97,7 @@ def dsinc(u: float) -> float:
     return (u * math.cos(u) - math.sin(u)) / (u * u)
 
 
+@register_jitable
 def arc_step(x: float, y: float, theta: float, ds: float, dtheta: float) -> tuple[float, float, float]:
     """Move a pose along a constant-curvature arc of length ds (m) turning by dtheta (rad).
 
@@ -103,6 +109,7 @@ def arc_step(x: float, y: float, theta: float, ds: float, dtheta: float) -> tupl
     return x + chord * math.cos(heading), y + chord * math.sin(heading), theta + dtheta
 
 
+@register_jitable
 def arc_step_jacobians(theta: float, ds: float, dtheta: float) -> tuple[np.ndarray, np.ndarray]:
     """Jacobians of ``arc_step``: F = d(x', y', theta')/d(x, y, theta), G = d(...)/d(ds, dtheta)."""
     half = 0.5 * dtheta

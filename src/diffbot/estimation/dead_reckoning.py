@@ -6,13 +6,16 @@ section 5.2.4), propagated through the arc's Jacobians. No other sensor is used.
 """
 from __future__ import annotations
 
+import functools
 import math
 from collections import Counter
 from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
+from numba import njit
 
+from diffbot.estimation.ekf_math import mat
 from diffbot.kinematics import RobotGeometry, arc_step, arc_step_jacobians, wheel_to_arc_matrix
 from diffbot.types import BodyTwist, Estimate, Pose2D, WheelMotion, YawReading
 
@@ -40,6 +43,36 @@ class DeadReckoningConfig:
             raise ValueError('wheel variances per metre must not be negative')
 
 
+@njit(cache=True)
+def wheel_arc(d_right, d_left, M, right_variance_per_metre, left_variance_per_metre):
+    """(ds, dtheta) = M (d_r, d_l) of one wheel motion (m, m) and its covariance M W M^T, where W
+    holds each wheel's ground-distance variance: its variance per metre times the distance rolled."""
+    ds = M[0, 0] * d_right + M[0, 1] * d_left
+    dtheta = M[1, 0] * d_right + M[1, 1] * d_left
+    wheel_var = np.diag(np.array([right_variance_per_metre * abs(d_right),
+                                  left_variance_per_metre * abs(d_left)]))
+    return ds, dtheta, mat(mat(M, wheel_var), M.T)
+
+
+@njit(cache=True)
+def move(pose, P, ds, dtheta, Q_arc):
+    """pose (x, y, theta) <- arc_step, P <- F P F^T + G Q_arc G^T, in place; Q_arc is the
+    covariance of (ds, dtheta)."""
+    F, G = arc_step_jacobians(pose[2], ds, dtheta)
+    pose[0], pose[1], pose[2] = arc_step(pose[0], pose[1], pose[2], ds, dtheta)
+    P_new = mat(mat(F, P), F.T) + mat(mat(G, Q_arc), G.T)
+    P[:, :] = 0.5 * (P_new + P_new.T)
+
+
+@functools.lru_cache(maxsize=None)
+def compile_all() -> None:
+    """Compile (or load from numba's cache) the kernels, once per process: ``DeadReckoning``
+    calls it when it is made, so that a node's first reading does not wait for it."""
+    M = wheel_to_arc_matrix(0.15)
+    ds, dtheta, Q_arc = wheel_arc(0.01, 0.012, M, 1e-4, 1e-4)
+    move(np.zeros(3), np.zeros((3, 3)), ds, dtheta, Q_arc)
+
+
 class DeadReckoning:
     """Integrates wheel motions into a pose in odom, with a covariance that grows with distance."""
 
@@ -55,6 +88,7 @@ class DeadReckoning:
         self.rejected: Counter = Counter()
         self.resets = 0
         self.reset()
+        compile_all()
 
     def reset(self, t: Optional[float] = None) -> None:
         p = self.initial_pose
@@ -66,24 +100,17 @@ class DeadReckoning:
         self.twist_cov = np.zeros((2, 2))
         self._last_twist: Optional[BodyTwist] = None
 
-    def _move(self, ds: float, dth: float, Q_arc: np.ndarray) -> None:
-        F, G = arc_step_jacobians(self.pose[2], ds, dth)
-        self.pose[:] = arc_step(self.pose[0], self.pose[1], self.pose[2], ds, dth)
-        self.P = F @ self.P @ F.T + G @ Q_arc @ G.T
-        self.P = 0.5 * (self.P + self.P.T)
-
     def on_wheel_motion(self, m: WheelMotion) -> Estimate:
         """Advance by one wheel motion (m in metres over m.dt seconds)."""
         if self.t is None:
             self.t = m.stamp - m.dt
         c = self.config
-        ds, dth = self._M @ (m.d_right, m.d_left)
-        wheel_var = np.diag([c.right_variance_per_metre * abs(m.d_right),
-                             c.left_variance_per_metre * abs(m.d_left)])
-        self._move(ds, dth, self._M @ wheel_var @ self._M.T)
+        ds, dth, Q_arc = wheel_arc(m.d_right, m.d_left, self._M, c.right_variance_per_metre,
+                                   c.left_variance_per_metre)
+        move(self.pose, self.P, ds, dth, Q_arc)
         self.t = m.stamp
         self.v, self.omega = ds / m.dt, dth / m.dt
-        self.twist_cov = self._M @ wheel_var @ self._M.T / (m.dt * m.dt)
+        self.twist_cov = Q_arc / (m.dt * m.dt)
         return self.estimate()
 
     def on_odometry(self, twist: BodyTwist) -> Optional[Estimate]:
@@ -97,7 +124,7 @@ class DeadReckoning:
             self.rejected['odometry/gap' if dt > 0 else 'odometry/stamp'] += 1
             return None
         qv, qw = self.config.twist_variance
-        self._move(prev.v * dt, prev.omega * dt, np.diag([qv * dt, qw * dt]))
+        move(self.pose, self.P, prev.v * dt, prev.omega * dt, np.diag([qv * dt, qw * dt]))
         self.t = twist.stamp
         self.v, self.omega = twist.v, twist.omega
         return self.estimate()

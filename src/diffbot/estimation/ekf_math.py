@@ -35,8 +35,8 @@ wrap = njit(cache=True)(wrap_angle_float)
 
 @njit(cache=True)
 def mat(A, B):
-    """A @ B for 2-D arrays, by loops: for the few-by-few matrices of this filter the work is
-    smaller than the cost of numba's call into BLAS (which ``@`` makes)."""
+    """A @ B for 2-D arrays, by loops: for the few-by-few matrices of this filter (and of dead
+    reckoning's) the work is smaller than the cost of numba's call into BLAS (which ``@`` makes)."""
     out = np.zeros((A.shape[0], B.shape[1]))
     for i in range(A.shape[0]):
         for k in range(A.shape[1]):

@@ -45,10 +45,13 @@ class Measurement:
     R: np.ndarray
 
     def __post_init__(self):
-        z = np.asarray(self.z, dtype=float).reshape(-1)
-        R = np.asarray(self.R, dtype=float).reshape(z.size, z.size)
-        object.__setattr__(self, 'z', z)
-        object.__setattr__(self, 'R', R)
+        z, R = self.z, self.R
+        if not (type(z) is np.ndarray and z.dtype == np.float64 and z.ndim == 1):
+            z = np.asarray(z, dtype=float).reshape(-1)
+            object.__setattr__(self, 'z', z)
+        if not (type(R) is np.ndarray and R.dtype == np.float64 and R.shape == (z.size, z.size)):
+            R = np.asarray(R, dtype=float).reshape(z.size, z.size)
+            object.__setattr__(self, 'R', R)
         if type(self.quantities) is not tuple:
             object.__setattr__(self, 'quantities', tuple(self.quantities))
         if not _KNOWN.issuperset(self.quantities):

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections import Counter
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import Optional, Sequence
 
 import numpy as np
 
@@ -125,13 +125,12 @@ class Pipeline:
         self._latest: Optional[Estimate] = None
         self._last_stamp: Optional[float] = None
 
-    def _admit(self, kind: str, stamp: float, values, bound: float = math.inf) -> bool:
+    def _admit(self, kind: str, stamp: float, values: Sequence[float], bound: float = math.inf) -> bool:
         """Reject unstamped, non-finite or unphysical (beyond ``bound``) readings; reset
-        everything when the clock jumps back."""
+        everything when the clock jumps back. values: the reading's numbers, as floats."""
         if not (math.isfinite(stamp) and stamp > 0.0):
             self.stats.rejected[f'{kind}/stamp'] += 1
             return False
-        values = np.asarray(values, dtype=float).ravel().tolist()   # a few numbers: checked as floats
         if not all(map(math.isfinite, values)):
             self.stats.rejected[f'{kind}/non_finite'] += 1
             return False
@@ -162,7 +161,7 @@ class Pipeline:
         return self._keep(self.estimator.on_wheel_motion(motion)) if motion else None
 
     def imu(self, sample: ImuSample) -> Optional[Estimate]:
-        if not self._admit('imu', sample.stamp, sample.angular_velocity, MAX_RATE):
+        if not self._admit('imu', sample.stamp, np.ravel(sample.angular_velocity).tolist(), MAX_RATE):
             return None
         return self._keep(self.estimator.on_yaw(self.mount.to_base(sample)))
 

@@ -79,8 +79,16 @@ class _Selection:
             var = variances[i] if variances is not None and self.use_message_covariance else math.nan
             z.append(values[i])
             r.append(var if math.isfinite(var) and var > 0 else fallback)
-        R = np.array([r]) if len(r) == 1 else np.diag(r)
-        return Measurement(stamp, self.source, self.quantities, np.array(z), R)
+        return Measurement(stamp, self.source, self.quantities, np.array(z), _diagonal(r))
+
+
+def _diagonal(variances: list) -> np.ndarray:
+    """np.diag(variances), written out for the one and two quantities sensors send."""
+    if len(variances) == 1:
+        return np.array([variances])
+    if len(variances) == 2:
+        return np.array([[variances[0], 0.0], [0.0, variances[1]]])
+    return np.diag(variances)
 
 
 def _selection(name: str, settings: SensorSettings) -> Optional[_Selection]:

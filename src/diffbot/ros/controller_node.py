@@ -13,7 +13,8 @@ unless its argument cmd_vel_stamped:=false): see below.
 Configuration: /diffbot/control (ControlConfig: rate, limits, goal), /diffbot/trajectory, /diffbot/robot,
 /diffbot/ros (topics, frames, ``controller`` section), /diffbot/diagnostics (the pose input's
 thresholds, the clock stall time).
-Subscribes: the pose topic (nav_msgs/Odometry in odom).
+Subscribes: the pose topic (nav_msgs/Odometry in odom; taken as bytes, rospy.AnyMsg, and decoded by
+convert.estimate_from_odometry_bytes: a publisher of another type is rejected and counted).
 Publishes, every control period (ROS time, so /clock under use_sim_time):
   cmd_vel          geometry_msgs/Twist, the body velocity command (zero while holding, and
                    after the end)
@@ -136,7 +137,7 @@ class ControllerNode:
         self.path_pub = publisher(ros.topics.driven_path, Path, queue_size=2)
         self.status_pub = publisher(ros.topics.controller_status, String, queue_size=2, latch=True)
         self.watchdog = ReachableWatchdog(ros.watchdog.period, ros.watchdog.checks)
-        self.pose_sub = self.watchdog.subscribe(ros.topics.dead_reckoning, Odometry, self.on_pose, q)
+        self.pose_sub = self.watchdog.subscribe(ros.topics.dead_reckoning, rospy.AnyMsg, self.on_pose, q)
         self.pose_monitor = SensorMonitor(self.pose_sub.resolved_name, diagnostics.pose,
                                           'is the estimator running, and are its sensors arriving '
                                           '(see its status)?')
@@ -156,10 +157,10 @@ class ControllerNode:
                       f'{control.common.rate_hz:g} Hz, path {self.trajectory.length:.3f} m')
 
     # -------------------------------------------------------------------- input
-    def on_pose(self, msg: Odometry) -> None:
+    def on_pose(self, msg: rospy.AnyMsg) -> None:
         now = rospy.get_time()
         try:
-            est = convert.estimate_from_odometry(msg)
+            est = convert.estimate_from_odometry_bytes(msg._buff, msg._connection_header.get('md5sum', ''))
         except convert.RejectedMessage as exc:
             self.rejected += 1
             self.pose_monitor.rejected(exc.reason, now)

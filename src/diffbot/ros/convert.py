@@ -31,6 +31,7 @@ from nav_msgs.msg import Odometry, Path
 from sensor_msgs.msg import Imu, JointState
 
 from diffbot import bag_decode
+from diffbot.bagio import yaw_from_quaternion
 from diffbot.trajectory import ReferencePoint, ReferenceSamples, TrackingError
 from diffbot.types import BodyTwist, Estimate, GroundTruth, ImuSample, Pose2D, WheelAngles
 
@@ -74,7 +75,7 @@ def yaw_to_quaternion(theta: float) -> tuple[float, float, float, float]:
 
 def quaternion_to_yaw(q) -> float:
     """Heading (rad, about z) of a geometry_msgs/Quaternion."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return yaw_from_quaternion(q.x, q.y, q.z, q.w)
 
 
 # ----------------------------------------------------------------------------- wheels
@@ -307,14 +308,33 @@ def estimate_from_odometry(msg: Odometry, source: str = '') -> Estimate:
     Rejected (reason): 'non_finite' when the pose or twist holds NaN or inf.
     """
     p, q, t = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
-    values = (p.x, p.y, q.x, q.y, q.z, q.w, t.linear.x, t.angular.z)
-    if not all(math.isfinite(v) for v in values):
+    return _planar_estimate(stamp_to_sec(msg.header.stamp), (p.x, p.y, q.x, q.y, q.z, q.w),
+                            (t.linear.x, t.angular.z), msg.pose.covariance, msg.twist.covariance,
+                            source or msg.child_frame_id)
+
+
+def estimate_from_odometry_bytes(raw: bytes, md5sum: str, source: str = '') -> Estimate:
+    """A serialised nav_msgs/Odometry (``md5sum``: its connection's) -> Estimate, as
+    estimate_from_odometry. Rejected as there, and 'wrong_type' / 'malformed'."""
+    _check_type(Odometry, md5sum)
+    fields = bag_decode.odometry_fields(raw)
+    if fields is None:
+        return estimate_from_odometry(_deserialize(Odometry, raw), source)
+    stamp, _, child_frame_id, f = fields
+    return _planar_estimate(stamp, f[0:2] + f[3:7], (f[43], f[48]), f[7:43], f[49:85],
+                            source or child_frame_id)
+
+
+def _planar_estimate(stamp: float, pose: Sequence[float], twist: Sequence[float],
+                     pose_cov6: Sequence[float], twist_cov6: Sequence[float], source: str) -> Estimate:
+    """The planar Estimate of one Odometry's fields. pose: x, y, and the quaternion x, y, z, w;
+    twist: v, omega; the covariances: the message's row-major 6x6 ones."""
+    if not all(map(math.isfinite, pose)) or not all(map(math.isfinite, twist)):
         raise RejectedMessage('non_finite', 'the odometry pose or twist holds NaN or inf')
-    return Estimate(stamp=stamp_to_sec(msg.header.stamp), x=float(p.x), y=float(p.y),
-                    theta=quaternion_to_yaw(q), v=float(t.linear.x), omega=float(t.angular.z),
-                    pose_cov=_planar_block(msg.pose.covariance, POSE_INDICES),
-                    twist_cov=_planar_block(msg.twist.covariance, TWIST_INDICES),
-                    source=source or msg.child_frame_id)
+    x, y, qx, qy, qz, qw = map(float, pose)
+    return Estimate(stamp=stamp, x=x, y=y, theta=yaw_from_quaternion(qx, qy, qz, qw), v=float(twist[0]), omega=float(twist[1]),
+                    pose_cov=_planar_block(pose_cov6, POSE_INDICES),
+                    twist_cov=_planar_block(twist_cov6, TWIST_INDICES), source=source)
 
 
 def _planar_block(cov6: Sequence[float], indices: Sequence[int]) -> np.ndarray:

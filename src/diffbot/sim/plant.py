@@ -37,7 +37,7 @@ from typing import Sequence
 import numpy as np
 from numba import njit
 
-from diffbot.kinematics import RobotGeometry
+from diffbot.kinematics import RobotGeometry, arc_step
 from diffbot.sim.config import SimConfig
 from diffbot.types import Pose2D
 
@@ -163,15 +163,9 @@ def _physics_steps(n, parameters, inputs, patches, state, record_at):
             if (ur_new - cr) * Fr <= 0.0:
                 stick_r = True
                 ur_new = 0.0 if stalled_r else cr
-        # The pose: kinematics.arc_step, written out.
         ds = 0.5 * (v + v_new) * dt
-        dtheta = 0.5 * (w + w_new) * dt + push_theta
-        half = 0.5 * dtheta
-        chord = ds * (1.0 - half * half / 6.0 if -1e-4 < half < 1e-4 else math.sin(half) / half)
-        heading = theta + half
-        x = x + chord * math.cos(heading) + push_x
-        y = y + chord * math.sin(heading) + push_y
-        theta = theta + dtheta
+        x, y, theta = arc_step(x, y, theta, ds, 0.5 * (w + w_new) * dt + push_theta)
+        x, y = x + push_x, y + push_y
         phil += (ul + ul_new) * half_dt_r
         phir += (ur + ur_new) * half_dt_r
         v, w, ul, ur = v_new, w_new, ul_new, ur_new
