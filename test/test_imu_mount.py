@@ -42,3 +42,20 @@ def test_unknown_covariances_give_nan_variance():
     r = ImuMount().to_base(ImuSample(1.0, np.zeros(3), np.zeros((3, 3)), np.array([0, 0, 0, 1.0]),
                                      np.full((3, 3), -1.0)))
     assert math.isnan(r.yaw_rate_var) and math.isnan(r.yaw_var) and r.yaw == pytest.approx(0.0)
+
+
+def test_the_heading_equals_scipys_rotation_for_any_mount_and_orientation():
+    # ImuMount computes the heading in floats; the reference is the rotation matrices themselves:
+    # R_world_base = R_world_imu R^T (scipy), heading = atan2(R_wb[1, 0], R_wb[0, 0]).
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        mount = ImuMount(MountConfig(*rng.uniform(-math.pi, math.pi, 3)))
+        q = rng.normal(size=4)
+        q *= rng.uniform(0.6, 2.0) / np.linalg.norm(q)            # not normalised
+        R_wb = Rotation.from_quat(q / np.linalg.norm(q)).as_matrix() @ mount.rotation.as_matrix().T
+        expected = math.atan2(R_wb[1, 0], R_wb[0, 0])
+        yaw = mount.to_base(ImuSample(1.0, np.zeros(3), None, q, np.eye(3) * 1e-3)).yaw
+        assert abs(math.remainder(yaw - expected, 2 * math.pi)) < 1e-12
+    for bad in ([0.0, 0.0, 0.0, 0.0], [0.0, 0.0, math.nan, 1.0]):
+        reading = ImuMount().to_base(ImuSample(1.0, np.zeros(3), None, np.array(bad), np.eye(3)))
+        assert math.isnan(reading.yaw) and math.isnan(reading.yaw_var)

@@ -45,6 +45,7 @@ class ImuMount:
         self.rotation = Rotation.from_euler('ZYX', [mount.yaw, mount.pitch, mount.roll])
         self._R = self.rotation.as_matrix()      # base_link <- imu_link
         self._z_row = tuple(self._R[2].tolist())  # base z component of an imu-frame vector
+        self._x_axis = tuple(self._R[0].tolist())  # base_link's x axis in imu_link
 
     @classmethod
     def from_quaternion(cls, q_xyzw) -> 'ImuMount':
@@ -65,14 +66,27 @@ class ImuMount:
         rate_var = _rotated_variance(sample.angular_velocity_cov, self._z_row)
         yaw = yaw_var = math.nan
         if sample.orientation is not None:
-            q = np.asarray(sample.orientation, dtype=float)
-            norm = float(np.linalg.norm(q))
-            if np.all(np.isfinite(q)) and norm > 0.5:
-                R_wb = Rotation.from_quat(q / norm).as_matrix() @ self._R.T
-                yaw = math.atan2(R_wb[1, 0], R_wb[0, 0])
+            yaw = self._heading(np.asarray(sample.orientation, dtype=float).tolist())
+            if math.isfinite(yaw):
                 # REP-145 orientation covariance is about the fixed (world) axes: yaw is its z.
                 yaw_var = _rotated_variance(sample.orientation_cov, _WORLD_Z)
         return YawReading(sample.stamp, yaw_rate, rate_var, yaw, yaw_var)
+
+    def _heading(self, q_xyzw: list) -> float:
+        """Heading of base_link in the IMU's world frame from the IMU's orientation quaternion
+        (x, y, z, w; normalised here): atan2 of the world x and y components of base_link's x
+        axis, R_world_imu @ (R^T e_x). NaN for a quaternion that is not finite or near zero."""
+        if not all(map(math.isfinite, q_xyzw)):
+            return math.nan
+        norm = math.sqrt(sum(c * c for c in q_xyzw))
+        if not norm > 0.5:
+            return math.nan
+        x, y, z, w = (c / norm for c in q_xyzw)
+        ax, ay, az = self._x_axis
+        # rows 0 and 1 of the rotation matrix of (x, y, z, w)
+        world_x = (1.0 - 2.0 * (y * y + z * z)) * ax + 2.0 * (x * y - z * w) * ay + 2.0 * (x * z + y * w) * az
+        world_y = 2.0 * (x * y + z * w) * ax + (1.0 - 2.0 * (x * x + z * z)) * ay + 2.0 * (y * z - x * w) * az
+        return math.atan2(world_y, world_x)
 
 
 def _rotated_variance(cov, row) -> float:
