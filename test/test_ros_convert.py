@@ -331,3 +331,11 @@ def test_estimate_from_odometry_bytes_with_a_child_frame_that_is_not_utf8_takes_
     assert bag_decode.odometry_fields(bytes(raw)) is None
     same_estimate(convert.estimate_from_odometry_bytes(bytes(raw), Odometry._md5sum, 'ekf'),
                   convert.estimate_from_odometry(Odometry().deserialize(bytes(raw)), 'ekf'))
+
+
+def test_odometry_filled_into_a_used_message_is_the_fresh_one():
+    used = convert.odometry_from_estimate(make_estimate(), 'odom', 'base_link')
+    other = Estimate(7.25, -1.0, 4.0, -0.5, -0.1, 0.2, np.eye(3) * 1e-2, np.eye(2) * 3e-3, 'ekf')
+    again = convert.odometry_from_estimate(other, 'odom', 'base_link', msg=used)
+    assert again is used
+    assert serialised(again) == serialised(convert.odometry_from_estimate(other, 'odom', 'base_link'))

@@ -268,9 +268,12 @@ def _planar_covariance(small: np.ndarray, indices: Sequence[int], planar_varianc
 
 
 def odometry_from_estimate(est: Estimate, frame_id: str = 'odom', child_frame_id: str = 'base_link',
-                           planar_variance: float = PLANAR_VARIANCE) -> Odometry:
-    """Estimate -> nav_msgs/Odometry: pose (x, y, theta) in frame_id, twist (v, omega) in the child."""
-    msg = Odometry()
+                           planar_variance: float = PLANAR_VARIANCE, msg: Optional[Odometry] = None) -> Odometry:
+    """Estimate -> nav_msgs/Odometry: pose (x, y, theta) in frame_id, twist (v, omega) in the child.
+
+    msg: an Odometry to fill in instead of a new one (every field this sets is set again; a node
+    publishing at a high rate reuses one, rospy serialises it in publish)."""
+    msg = Odometry() if msg is None else msg
     msg.header.stamp = sec_to_stamp(est.stamp)
     msg.header.frame_id = frame_id
     msg.child_frame_id = child_frame_id

@@ -129,6 +129,7 @@ class EstimatorNode:
         self._reporter = threading.Thread(target=self._report, name='diagnostics', daemon=True)
         q = self.config.queue_size
         self.odom_pub = publisher(self.pose_topic, Odometry, queue_size=q)
+        self._odometry = Odometry()              # filled in for each estimate published
         self.tf = tf2_ros.TransformBroadcaster() if self.publish_tf else None
         combined = params.private('odom_combined_topic', '', str)
         self.combined_pub = publisher(combined, PoseWithCovarianceStamped, queue_size=q) if combined else None
@@ -323,7 +324,7 @@ class EstimatorNode:
                 return
             self._last_bucket = bucket
         self.odom_pub.publish(convert.odometry_from_estimate(
-            est, self.frames.odom, self.frames.base_link, self.config.planar_variance))
+            est, self.frames.odom, self.frames.base_link, self.config.planar_variance, self._odometry))
         self.published += 1
         if self.combined_pub is not None:
             self.combined_pub.publish(convert.pose_with_covariance_from_estimate(
