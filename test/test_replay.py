@@ -6,9 +6,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from diffbot.replay import ESTIMATES_HEADER, run_replay
+from diffbot.bagio import BagWriter
+from diffbot.estimation import load_estimation_config
+from diffbot.replay import ESTIMATES_HEADER, RECORDER_LAG, TopicInterleave, run_replay
 from synthetic import TOUR, commands, drive, gyro_samples, wheel_angles, write_bag
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -159,3 +162,82 @@ def test_unsorted_stamps_are_reported_processed_and_exit_2(tmp_path):
     r = run_cli(bag, '--out', tmp_path / 'out', estimator='dead_reckoning')
     assert r.returncode == 2 and 'out of order' in r.stderr and r.stderr.strip().count('\n') == 0
     assert (tmp_path / 'out' / 'estimates.csv').exists()
+    # Dropped by the stamp ordering, as a node drops them, and counted. The first comes while
+    # the ordering still waits for the other sensors at the start, and goes in by its stamp.
+    late = sum(1 for k in range(len(wheels)) if k % 10 == 5)
+    metrics = json.loads((tmp_path / 'out' / 'metrics.json').read_text())
+    assert late - 1 <= metrics['dead_reckoning']['rejected']['order/out_of_order'] <= late
+
+
+# --------------------------------------------------------- the recorder's interleaving of topics
+IMU_RATE = 250.0        # Hz, synthetic.gyro_samples
+
+
+def write_bag_with_imu_late(path, wheels, imu, cmds, start: float, length: float) -> None:
+    """A bag as a recorder held up on the IMU topic writes it: the IMU readings stamped in
+    [start, start + length) s all arrive at start + length, after the newer encoder readings;
+    everything else arrives 2 ms after its stamp."""
+    late_arrival = start + length + 0.0005
+
+    def arrival(kind, stamp):
+        return late_arrival if kind == 'i' and start <= stamp < start + length else stamp + 0.002
+    events = [(w.stamp, 'w', w) for w in wheels] + [(s.stamp, 'i', s) for s in imu] + \
+             [(c.stamp, 'c', c) for c in cmds]
+    events = sorted(((arrival(kind, stamp), n, kind, item) for n, (stamp, kind, item) in enumerate(events)),
+                    key=lambda e: e[:2])
+    with BagWriter(path) as bag:
+        for bag_time, _, kind, item in events:
+            {'w': bag.wheels, 'i': bag.imu, 'c': bag.cmd_vel}[kind](bag_time, item)
+
+
+@pytest.fixture(scope='module')
+def tour_readings():
+    d = drive(TOUR, scrub=1.08)
+    return (wheel_angles(d, quantise=True), gyro_samples(d, bias=GYRO_BIAS, noise=GYRO_NOISE),
+            commands(TOUR))
+
+
+def test_imu_readings_recorded_late_give_the_estimates_of_a_bag_recorded_on_time(tour_readings, tmp_path):
+    """The recorder held up on the IMU for 0.5 s, five times the nodes' reorder_wait: the bag's
+    interleaving of the topics is not the data's, and the replay undoes it."""
+    wheels, imu, cmds = tour_readings
+    assert 0.5 > load_estimation_config().reorder_wait
+    on_time, late = tmp_path / 'on_time.bag', tmp_path / 'late.bag'
+    write_bag_with_imu_late(on_time, wheels, imu, cmds, start=105.0, length=0.0)
+    write_bag_with_imu_late(late, wheels, imu, cmds, start=105.0, length=0.5)
+    expected, result = run_replay(on_time, ['ekf']), run_replay(late, ['ekf'])
+    assert 'order/out_of_order' not in result.metrics['ekf']['rejected']
+    assert np.array_equal(result.tracks['ekf'].array(), expected.tracks['ekf'].array())
+
+
+def test_readings_later_than_the_recorder_lag_are_dropped_and_counted(tour_readings, tmp_path):
+    """Held up for 3 s: the IMU readings more than RECORDER_LAG older than the encoders' come
+    after newer encoder readings were fed; every estimator's metrics count them."""
+    wheels, imu, cmds = tour_readings
+    bag = tmp_path / 'late.bag'
+    write_bag_with_imu_late(bag, wheels, imu, cmds, start=105.0, length=3.0)
+    result = run_replay(bag, ['ekf', 'dead_reckoning'])
+    expected = (3.0 - RECORDER_LAG) * IMU_RATE     # to within an encoder period (2.5 IMU readings)
+    for name in ('ekf', 'dead_reckoning'):
+        assert abs(result.metrics[name]['rejected']['order/out_of_order'] - expected) <= 3
+
+
+def test_interleave_goes_by_stamp_across_topics_and_a_command_after_the_readings_before_it():
+    order = TopicInterleave()
+    order.expect(['wheels', 'imu'])
+    out = order.push('wheels', 1.00, 'w1.00') + order.push('wheels', 1.01, 'w1.01')
+    out += order.keep_place('cmd_vel', 'cmd', 1.01)
+    for stamp in (0.996, 1.004, 1.012):
+        out += order.push('imu', stamp, f'i{stamp}')
+    out += order.flush()
+    assert [item for _, item, _ in out] == ['i0.996', 'w1.00', 'i1.004', 'w1.01', 'cmd', 'i1.012']
+    assert out[4] == ('cmd_vel', 'cmd', 1.01)
+
+
+def test_interleave_waits_for_a_silent_topic_at_most_the_recorder_lag():
+    order = TopicInterleave(lag=0.5)
+    assert order.push('imu', 1.0, 'i1.0') == [('imu', 'i1.0', None)]   # the only topic yet
+    assert order.push('wheels', 1.2, 'w1.2') == []               # the imu may send older ones
+    assert order.push('wheels', 1.6, 'w1.6') == []               # w1.2: 0.4 s before the newest
+    assert order.push('wheels', 1.75, 'w1.75') == [('wheels', 'w1.2', None)]       # 0.55 s: goes
+    assert order.flush() == [('wheels', 'w1.6', None), ('wheels', 'w1.75', None)]

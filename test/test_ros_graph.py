@@ -18,6 +18,7 @@ Bounds:
   times that and the EKF's centimetre: RMS below 3 cm, within 5 cm of the goal.
 """
 import csv
+import json
 import subprocess
 import sys
 
@@ -63,13 +64,29 @@ def test_lqr_on_the_ekf_completes_the_paper_trajectory(ekf_lqr):
     assert metrics.rms_cross_track < 0.02
 
 
+def node_summary(launch_log, estimator):
+    """What an estimator node said it accepted and rejected at shutdown (its ordering's drops
+    as 'out_of_order'), from the launch log."""
+    said = [line.split(']: ', 1)[-1] for line in launch_log.read_text(errors='replace').splitlines()
+            if f'{estimator}: accepted' in line]
+    return said[-1] if said else f'no summary of the {estimator} node in {launch_log}'
+
+
 def test_online_ekf_estimates_equal_the_offline_replay_of_the_bag(ekf_lqr, tmp_path):
+    """The replay re-interleaves the bag's topics by stamp (a recorder held up on a loaded
+    machine writes one topic behind another), so it feeds what the node fed unless the node
+    itself was held up for longer than reorder_wait: its summary then counts out_of_order."""
     bag, run, _ = ekf_lqr
     out = tmp_path / 'replay'
     proc = subprocess.run([sys.executable, '-m', 'diffbot', 'replay', str(bag), '--estimator', 'ekf',
                            '--out', str(out), '--no-progress'], cwd=REPO, capture_output=True,
                           text=True, timeout=120, env={**ros_environment(), 'PYTHONPATH': str(REPO / 'src')})
     assert proc.returncode == 0, proc.stderr
+    replay_rejected = json.loads((out / 'metrics.json').read_text())['ekf']['rejected']
+    online_said = node_summary(bag.parent / 'launch.log', 'ekf')
+    assert 'order/out_of_order' not in replay_rejected, (
+        f'the replay dropped readings that came in the bag after newer ones of another topic '
+        f'(the recorder fell behind by more than the replay waits): {replay_rejected}; online: {online_said}')
     with open(out / 'estimates.csv') as f:
         rows = [r for r in csv.DictReader(f) if r['estimator'] == 'ekf']
     offline = np.array([[float(r['t']), float(r['x']), float(r['y'])] for r in rows])
@@ -85,7 +102,8 @@ def test_online_ekf_estimates_equal_the_offline_replay_of_the_bag(ekf_lqr, tmp_p
     assert not unmatched and max(gaps) < 1e-3, (
         f'{len(unmatched)} of {len(online)} online estimates have no offline estimate at their '
         f'stamp (first at {unmatched[:1]} s); largest distance between matched ones '
-        f'{1000 * max(gaps, default=float("nan")):.3f} mm')
+        f'{1000 * max(gaps, default=float("nan")):.3f} mm; offline rejected {replay_rejected or "nothing"}; '
+        f'online: {online_said}')
 
 
 def test_lqr_on_dead_reckoning_is_off_by_no_more_than_the_tyre_scrub_drift(tmp_path):

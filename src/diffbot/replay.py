@@ -1,21 +1,30 @@
 """Offline replay: a bag's sensor messages fed through the estimators in stamp order, no ROS.
 
-The bag is read in bag-time order and the readings are merged by their stamps exactly as the
-estimator nodes merge them online (diffbot.estimation.ordering), so a bag recorded from a run
-reproduces the run's estimates.
+The bag is read in bag-time order, the order in which the recorder received the messages. Each
+topic's own order is its publisher's, but how the topics interleave is the recorder's: a recorder
+held up for a moment (a loaded machine, a stalled link) writes one topic's readings after newer
+ones of another. ``TopicInterleave`` undoes that: it re-interleaves the sensor topics by stamp,
+each kept in its own order, and the readings are then merged by their stamps exactly as the
+estimator nodes merge them online (diffbot.estimation.ordering). So a bag recorded from a run
+reproduces the run's estimates, whatever the recorder's timing (up to ``RECORDER_LAG``), as long
+as the node itself was not held up for longer than ``reorder_wait`` (it counts what it dropped
+then: 'order/out_of_order' in its diagnostics).
 
 Writes into the output folder:
   estimates.csv   estimator,t,x,y,theta,var_x,var_y,var_theta (one row per estimate update;
                   t in seconds on the bag's clock, theta unwrapped)
   metrics.json    per estimator: estimation metrics against ground truth when the bag has it,
-                  counts of estimates and rejected inputs
+                  counts of estimates and rejected inputs (by reason, as the nodes count them;
+                  'order/out_of_order': readings that came after newer ones had been fed)
   trajectory.png  the estimated paths, and the ground truth when present
 """
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import math
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional, Sequence
@@ -24,7 +33,7 @@ import numpy as np
 
 from diffbot.bagio import BagError, BagReader, Topics
 from diffbot.estimation import EstimationConfig, load_estimation_config, make_pipeline
-from diffbot.estimation.ordering import OrderedInput
+from diffbot.estimation.ordering import SENSOR_STREAMS, OrderedInput
 from diffbot.estimation.imu_mount import ImuMount
 from diffbot.kinematics import RobotGeometry
 from diffbot.metrics import estimation_metrics
@@ -32,6 +41,74 @@ from diffbot.types import Estimate
 
 ESTIMATES_HEADER = ['estimator', 't', 'x', 'y', 'theta', 'var_x', 'var_y', 'var_theta']
 OUTPUT_FILES = ('estimates.csv', 'metrics.json', 'trajectory.png')
+
+#: s of message time a sensor topic's readings may come in the bag behind a newer reading of
+#: another topic and still be fed in stamp order. Seen here: 0.14 s (test_ros_graph at twice
+#: real time on this 2-core machine with extra CPU load), where waiting only the nodes' 0.1 s
+#: dropped 25-38 IMU readings the node had fused. Offline, waiting longer costs only memory.
+RECORDER_LAG = 2.0
+
+
+class TopicInterleave:
+    """A bag's items with the recorder's interleaving of the sensor topics undone.
+
+    Sensor readings go on in stamp order across the topics, each topic's readings in the order
+    they came (a stamp going back within a topic is left to the ordering, which drops it as a
+    node does). A reading waits until every sensor topic expected or seen has one waiting (the
+    oldest of those goes), or until it is ``lag`` s of message time older than the newest stamp
+    read: a topic silent that long is not waited for. Other items (a command, held by its
+    arrival; the IMU's mount) go right after the sensor readings that came before them in the
+    bag, so that where the recorder kept up they reach the ordering as in bag order.
+    """
+
+    def __init__(self, lag: float = RECORDER_LAG):
+        self.lag = lag
+        self._topics: dict[str, deque] = {}   # (stamp, place, kind, reading) by kind
+        self._others: deque = deque()         # (place, kind, item, arrival)
+        self._place = itertools.count()       # position in the bag
+        self._newest = -math.inf              # s, the newest sensor stamp read
+
+    def expect(self, kinds) -> None:
+        """Wait for these sensor topics (those the bag has) from the start, not once one is read."""
+        for kind in kinds:
+            self._topics.setdefault(kind, deque())
+
+    def push(self, kind: str, stamp: float, reading) -> list[tuple[str, object, Optional[float]]]:
+        """Take a sensor reading stamped ``stamp`` (s); return the (kind, item, arrival) triples
+        that can go on, in order (arrival: s, None for sensor readings)."""
+        queue = self._topics.get(kind)
+        if queue is None:
+            queue = self._topics[kind] = deque()
+        queue.append((stamp, next(self._place), kind, reading))
+        if stamp > self._newest:
+            self._newest = stamp
+        return self._release(self._newest - self.lag)
+
+    def keep_place(self, kind: str, item, arrival: float) -> list[tuple[str, object, Optional[float]]]:
+        """Take an item that goes after the sensor readings before it; arrival: s, its bag time."""
+        self._others.append((next(self._place), kind, item, arrival))
+        return self._release(self._newest - self.lag)
+
+    def flush(self) -> list[tuple[str, object, Optional[float]]]:
+        """Everything still waiting, in the same order (end of the bag)."""
+        return self._release(math.inf)
+
+    def _release(self, older_than: float) -> list[tuple[str, object, Optional[float]]]:
+        out = []
+        queues, others = self._topics.values(), self._others
+        while True:
+            heads = [queue[0] for queue in queues if queue]
+            if others:
+                first_place = min([head[1] for head in heads], default=math.inf)
+                while others and others[0][0] < first_place:
+                    out.append(others.popleft()[1:])
+            if not heads:
+                return out
+            stamp, _, kind, reading = min(heads)       # the oldest; on a tie, the first in the bag
+            if len(heads) < len(queues) and stamp > older_than:     # wait for the silent topic
+                return out
+            self._topics[kind].popleft()
+            out.append((kind, reading, None))
 
 
 class OutputExists(Exception):
@@ -73,18 +150,33 @@ def run_replay(bag: str | Path, estimators: Sequence[str], topics: Topics = Topi
     """
     config = load_estimation_config() if config is None else config
     pipelines = {name: make_pipeline(name, geometry, config, mount=mount) for name in estimators}
+    interleave = TopicInterleave()                                   # undo the recorder's timing
     feed = OrderedInput(pipelines.values(), config.reorder_wait)   # stamp order, as the nodes do
     tracks = {name: EstimateTrack(name) for name in estimators}
     truth = []
     reader = BagReader(bag, topics, imu_frame=imu_frame)
     error = None
     needed = {k: v for k, v in (('wheel', topics.joint_states), ('odometry', topics.odometry)) if v}
+    sensor_topics = {'wheels': topics.joint_states, 'imu': topics.imu, 'odometry': topics.odometry}
     bar = None
     last_stamp: dict = {}
     out_of_order: dict = {}
+
+    def feed_ready(ready) -> None:
+        """What the interleave let go: readings and commands to the ordering, a mount to the pipelines."""
+        for kind, reading, arrival in ready:
+            if kind == 'mount':
+                for p in pipelines.values():
+                    p.mount = ImuMount.from_quaternion(reading)
+                continue
+            for name, e in feed.push(kind, reading, arrival=arrival):
+                tracks[name].add(e)
+
     try:
         items = iter(reader)
-        for item in items:
+        for count, item in enumerate(items):
+            if count == 0:                  # the reader has opened the bag: its topics are known
+                interleave.expect(k for k, topic in sensor_topics.items() if topic in reader.available)
             if bar is None and progress:
                 bar = _progress_bar(reader.message_count)
             if bar is not None:
@@ -93,22 +185,20 @@ def run_replay(bag: str | Path, estimators: Sequence[str], topics: Topics = Topi
             if kind == 'truth':
                 truth.append((reading.stamp, reading.pose.x, reading.pose.y, reading.pose.theta))
                 continue
-            if kind == 'mount':
-                if mount is None and mount_from_bag:
-                    for p in pipelines.values():
-                        p.mount = ImuMount.from_quaternion(reading)
+            if kind == 'mount' and not (mount is None and mount_from_bag):
                 continue
-            stamp = getattr(reading, 'stamp', None)
-            if stamp is not None and kind != 'cmd_vel':
-                if stamp < last_stamp.get(kind, -math.inf):
+            if kind in SENSOR_STREAMS:
+                if reading.stamp < last_stamp.get(kind, -math.inf):
                     out_of_order[kind] = out_of_order.get(kind, 0) + 1
-                last_stamp[kind] = max(stamp, last_stamp.get(kind, -math.inf))
-            for name, e in feed.push(kind, reading, arrival=item.bag_time):
-                tracks[name].add(e)
+                last_stamp[kind] = max(reading.stamp, last_stamp.get(kind, -math.inf))
+                feed_ready(interleave.push(kind, reading.stamp, reading))
+            else:                         # a command, held by its arrival, or the IMU's mount
+                feed_ready(interleave.keep_place(kind, reading, item.bag_time))
         if out_of_order:
             kinds = ', '.join(f'{n} {k}' for k, n in sorted(out_of_order.items()))
             error = (f'{bag}: messages out of order by their stamps ({kinds}); '
-                     f'the estimators rejected or reset on them')
+                     f'the stamp ordering dropped them or the estimators rejected them '
+                     f'(counted in metrics.json)')
         if reader.message_count == 0 and not reader.available:
             error = f'{bag}: the bag is empty'
         elif not any(t in reader.available for t in needed.values()):
@@ -117,6 +207,7 @@ def run_replay(bag: str | Path, estimators: Sequence[str], topics: Topics = Topi
     except BagError as exc:
         error = str(exc)
     finally:
+        feed_ready(interleave.flush())
         for name, e in feed.flush():
             tracks[name].add(e)
         if bar is not None:
@@ -126,6 +217,8 @@ def run_replay(bag: str | Path, estimators: Sequence[str], topics: Topics = Topi
     for name, track in tracks.items():
         a = track.array()
         m = {'estimates': int(len(a)), 'rejected': dict(pipelines[name].rejections)}
+        if feed.dropped_old:       # not fed to any estimator; the key the nodes' diagnostics use
+            m['rejected']['order/out_of_order'] = feed.dropped_old
         if len(truth_a) >= 2 and len(a):
             m.update(estimation_metrics(a[:, 0], a[:, 1:4], truth_a[:, 0], truth_a[:, 1:4]).as_dict())
         if len(a):
