@@ -1,4 +1,6 @@
 """Stamp order across topics: released oldest first, waiting only for live streams."""
+import math
+
 import pytest
 
 from diffbot.estimation.ordering import StampOrder
@@ -66,8 +68,12 @@ def test_an_item_older_than_what_was_released_is_dropped_and_counted():
     order.push('imu', 1.0, 'i')
     order.push('wheels', 1.01, 'w1')
     order.push('imu', 1.01, 'i1')
-    order.push('wheels', 0.5, 'old')
-    assert order.dropped_old == 1 and len(order) == 0
+    assert order.first_dropped == math.inf
+    order.push('wheels', 0.7, 'old')
+    order.push('imu', 0.5, 'older')
+    order.push('wheels', 0.9, 'newer')
+    assert order.dropped_old == 3 and len(order) == 0
+    assert order.first_dropped == 0.5                  # where the lost readings begin
 
 
 def test_max_wait_must_be_positive():

@@ -19,6 +19,8 @@ Bounds:
 """
 import csv
 import json
+import math
+import re
 import subprocess
 import sys
 
@@ -66,16 +68,25 @@ def test_lqr_on_the_ekf_completes_the_paper_trajectory(ekf_lqr):
 
 def node_summary(launch_log, estimator):
     """What an estimator node said it accepted and rejected at shutdown (its ordering's drops
-    as 'out_of_order'), from the launch log."""
+    as 'order/out_of_order', and the stamp of the first), from the launch log."""
     said = [line.split(']: ', 1)[-1] for line in launch_log.read_text(errors='replace').splitlines()
             if f'{estimator}: accepted' in line]
     return said[-1] if said else f'no summary of the {estimator} node in {launch_log}'
 
 
+def first_dropped(summary: str) -> float:
+    """The stamp (s) of the first reading a node's summary says it dropped out of order; inf
+    when it dropped none."""
+    match = re.search(r'first reading dropped out of order stamped ([0-9.]+) s', summary)
+    return float(match.group(1)) if match else math.inf
+
+
 def test_online_ekf_estimates_equal_the_offline_replay_of_the_bag(ekf_lqr, tmp_path):
     """The replay re-interleaves the bag's topics by stamp (a recorder held up on a loaded
     machine writes one topic behind another), so it feeds what the node fed unless the node
-    itself was held up for longer than reorder_wait: its summary then counts out_of_order."""
+    itself was held up for longer than reorder_wait: its summary then counts the readings it
+    dropped and says from which stamp on. The estimates agree to 1 mm up to there; after it,
+    each online estimate still has an offline twin (the replay fused every reading the node did)."""
     bag, run, _ = ekf_lqr
     out = tmp_path / 'replay'
     proc = subprocess.run([sys.executable, '-m', 'diffbot', 'replay', str(bag), '--estimator', 'ekf',
@@ -92,18 +103,19 @@ def test_online_ekf_estimates_equal_the_offline_replay_of_the_bag(ekf_lqr, tmp_p
     offline = np.array([[float(r['t']), float(r['x']), float(r['y'])] for r in rows])
     online = run.online['ekf']
     assert len(online) > 100
+    node_dropped_from = first_dropped(online_said)
     gaps, unmatched = [], []
     for t, x, y, _ in online:
         same = np.flatnonzero(np.abs(offline[:, 0] - t) < 1e-6)
-        if same.size:
-            gaps.append(np.min(np.hypot(offline[same, 1] - x, offline[same, 2] - y)))
-        else:
+        if not same.size:
             unmatched.append(t)
-    assert not unmatched and max(gaps) < 1e-3, (
+        elif t < node_dropped_from:
+            gaps.append(np.min(np.hypot(offline[same, 1] - x, offline[same, 2] - y)))
+    assert not unmatched and max(gaps, default=0.0) < 1e-3, (
         f'{len(unmatched)} of {len(online)} online estimates have no offline estimate at their '
         f'stamp (first at {unmatched[:1]} s); largest distance between matched ones '
-        f'{1000 * max(gaps, default=float("nan")):.3f} mm; offline rejected {replay_rejected or "nothing"}; '
-        f'online: {online_said}')
+        f'{1000 * max(gaps, default=float("nan")):.3f} mm (compared up to {node_dropped_from} s); '
+        f'offline rejected {replay_rejected or "nothing"}; online: {online_said}')
 
 
 def test_lqr_on_dead_reckoning_is_off_by_no_more_than_the_tyre_scrub_drift(tmp_path):

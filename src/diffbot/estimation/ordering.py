@@ -34,6 +34,7 @@ class StampOrder:
         self.max_wait = max_wait
         self.watermark = {name: -math.inf for name in streams}
         self.dropped_old = 0                  # items older than what was already released
+        self.first_dropped = math.inf         # s, the stamp of the oldest item dropped
         self._heap: list = []
         self._count = itertools.count()
         self._released = -math.inf
@@ -60,6 +61,7 @@ class StampOrder:
         now go, oldest first. An item older than one already released is dropped (counted)."""
         if stamp < self._released:
             self.dropped_old += 1
+            self.first_dropped = min(self.first_dropped, stamp)
             return self.advance(stream, stamp)
         heapq.heappush(self._heap, (stamp, self.rank[stream], next(self._count), stream, item))
         return self.advance(stream, stamp)
@@ -123,6 +125,11 @@ class OrderedInput:
     def dropped_old(self) -> int:
         """Readings that came after newer ones had been released (counted, not fed)."""
         return self.order.dropped_old
+
+    @property
+    def first_dropped(self) -> float:
+        """The stamp (s) of the oldest reading dropped that way; inf when none was."""
+        return self.order.first_dropped
 
     def _feed(self, ready) -> list:
         out = []

@@ -39,8 +39,9 @@ class EstimationConfig:
     """Everything config/estimation.yaml holds, one section per part.
 
     reorder_wait: s of message time a reading waits for the other sensors' readings so that all
-    are fed in stamp order (diffbot.estimation.ordering), online and in the replay alike; a sensor
-    silent for longer is not waited for.
+    are fed in stamp order (diffbot.estimation.ordering), online and in the replay alike (the
+    replay first undoes the recorder's interleaving of the topics: replay.TopicInterleave); a
+    sensor silent for longer is not waited for.
     """
     reorder_wait: float = 0.1
     ekf: EkfConfig = EkfConfig()

@@ -294,11 +294,13 @@ class EstimatorNode:
 
     def _summary(self) -> None:
         rejected = dict(self.pipeline.rejections + self.rejected)
+        dropped = ''
         if self.order.dropped_old:
-            rejected['out_of_order'] = self.order.dropped_old
+            rejected['order/out_of_order'] = self.order.dropped_old
+            dropped = f', the first reading dropped out of order stamped {self.order.first_dropped:.3f} s'
         rospy.loginfo(f'{self.name}: accepted {dict(self.pipeline.stats.accepted)}, '
-                      f'rejected {rejected or "nothing"}, {self.published} estimates published, '
-                      f'inbox at most {self.inbox_max} deep')
+                      f'rejected {rejected or "nothing"}{dropped}, {self.published} estimates '
+                      f'published, inbox at most {self.inbox_max} deep')
 
     def _reject(self, topic: str, exc: convert.RejectedMessage) -> None:
         count = self._count(f'{topic}/{exc.reason}')
@@ -371,6 +373,8 @@ class EstimatorNode:
                  ('inbox', str(len(self._inbox))), ('inbox_max', str(self.inbox_max)),
                  ('clock_resets', str(self.resets))]
         extra += [(f'rejected/{k}', str(v)) for k, v in sorted({**rejections, **own}.items())]
+        if 'order/out_of_order' in rejections:
+            extra.append(('first_out_of_order_stamp', f'{self.order.first_dropped:.3f}'))
         estimate = estimator_health('estimate', {s: inputs[s] for s in self.fused}, self._latest, extra)
         return [estimate] + list(inputs.values()) + ([clock] if clock is not None else [])
 
