@@ -7,7 +7,6 @@ section 5.2.4), propagated through the arc's Jacobians. No other sensor is used.
 from __future__ import annotations
 
 import functools
-import math
 from collections import Counter
 from dataclasses import dataclass
 from typing import Optional

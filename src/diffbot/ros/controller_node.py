@@ -69,7 +69,7 @@ from typing import Optional
 
 import rospy
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped, Vector3Stamped
-from nav_msgs.msg import Odometry, Path
+from nav_msgs.msg import Path
 from std_msgs.msg import String
 
 from diffbot.control import CONTROLLERS, ControlConfig, make_controller

@@ -335,7 +335,8 @@ def _planar_estimate(stamp: float, pose: Sequence[float], twist: Sequence[float]
     if not all(map(math.isfinite, pose)) or not all(map(math.isfinite, twist)):
         raise RejectedMessage('non_finite', 'the odometry pose or twist holds NaN or inf')
     x, y, qx, qy, qz, qw = map(float, pose)
-    return Estimate(stamp=stamp, x=x, y=y, theta=yaw_from_quaternion(qx, qy, qz, qw), v=float(twist[0]), omega=float(twist[1]),
+    return Estimate(stamp=stamp, x=x, y=y, theta=yaw_from_quaternion(qx, qy, qz, qw),
+                    v=float(twist[0]), omega=float(twist[1]),
                     pose_cov=_planar_block(pose_cov6, POSE_INDICES),
                     twist_cov=_planar_block(twist_cov6, TWIST_INDICES), source=source)
 

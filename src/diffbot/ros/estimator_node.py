@@ -286,17 +286,21 @@ class EstimatorNode:
         """The pipeline's and the ordering's rejection counts so far (for the diagnostics
         thread; readings that came while it held the feed lock are fed after)."""
         with self._feed_lock:
-            counts = dict(self.pipeline.rejections)
-            if self.order.dropped_old:
-                counts['order/out_of_order'] = self.order.dropped_old
+            counts = self._fed_rejections()
         self._drain()
         return counts
 
+    def _fed_rejections(self) -> dict:
+        """The pipeline's rejection counts and the ordering's drops ('order/out_of_order')."""
+        counts = dict(self.pipeline.rejections)
+        if self.order.dropped_old:
+            counts['order/out_of_order'] = self.order.dropped_old
+        return counts
+
     def _summary(self) -> None:
-        rejected = dict(self.pipeline.rejections + self.rejected)
+        rejected = dict(Counter(self._fed_rejections()) + self.rejected)
         dropped = ''
         if self.order.dropped_old:
-            rejected['order/out_of_order'] = self.order.dropped_old
             dropped = f', the first reading dropped out of order stamped {self.order.first_dropped:.3f} s'
         rospy.loginfo(f'{self.name}: accepted {dict(self.pipeline.stats.accepted)}, '
                       f'rejected {rejected or "nothing"}{dropped}, {self.published} estimates '
