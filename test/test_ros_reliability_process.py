@@ -148,9 +148,10 @@ def test_master_restarted_the_robot_is_held_still_and_told_to_restart(tmp_path):
         time.sleep(3.0)
         stopped_at = time.time()
         g.core.stop()
-        g.start_master('roscore2.log')
-        restarted_at = time.time()
-        held = g.status_after(restarted_at, 'holding: the ROS master', 30.0, alive=[launch])
+        starting_at = time.time()       # the controller may see the new master before it is
+        g.start_master('roscore2.log')  # found online here, so the status is looked for from
+        restarted_at = time.time()      # the start of the restart
+        held = g.status_after(starting_at, 'holding: the ROS master', 30.0, alive=[launch])
         time.sleep(2.0)
         output = launch.output()
     assert 'was restarted' in held['data'] and 'start them again' in held['data']
