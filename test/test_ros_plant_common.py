@@ -18,7 +18,7 @@ from diffbot.ros.plant_common import (COMPETING, ENCODERS_LOST, ERROR, NOT_ALLOW
                                       WARN, AllowListConfig, PlantSupervisionConfig,
                                       PlantSupervisor, StallConfig, StallWatch)
 from diffbot.ros.plant_hw_node import WheelDrive
-from diffbot.safety import NON_FINITE, PASSED, CommandGuardConfig
+from diffbot.safety import NON_FINITE, PASSED, TIMEOUT, CommandGuardConfig
 from diffbot.types import BodyTwist, WheelAngles, WheelTicks
 from diffbot.wheel_loop import WheelLoopConfig
 
@@ -26,6 +26,7 @@ GEOMETRY = RobotGeometry()
 R = GEOMETRY.wheel_radius
 PERIOD = 0.01                   # s, the plant loop and encoder period
 A, B, X = '/controller_a', '/controller_b', '/intruder'
+GUARD = 'diffbot plant: command guard'
 
 
 def supervisor(publishers=(A, B), blind_stop=False, **stall):
@@ -177,6 +178,15 @@ def test_encoders_lost_stop_a_plant_that_needs_them():
     assert sup.command(A, cmd(lost), lost) == ENCODERS_LOST
     s = status(sup, lost, 'diffbot encoders')
     assert s.level == ERROR and 'motors are stopped' in s.message
+
+
+def test_the_guard_status_gives_the_age_of_the_command_it_holds():
+    sup = supervisor()
+    assert 'command_age' not in {kv.key for kv in status(sup, 0.0, GUARD).values}
+    assert sup.command(A, cmd(0.25), 0.25) == PASSED
+    s = status(sup, 0.9, GUARD)                       # timed out 0.5 s after the command
+    values = {kv.key: kv.value for kv in s.values}
+    assert values['reason'] == TIMEOUT and float(values['command_age']) == pytest.approx(0.65)
 
 
 def test_a_non_finite_command_is_reported_as_such():

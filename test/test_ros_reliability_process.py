@@ -102,10 +102,14 @@ def test_controller_killed_the_plant_stops_in_its_timeout_and_the_respawned_one_
         done = g.status_after(killed_at, 'done', 90.0, alive=[launch])
         output = launch.output()
     commands = [r for r in probe.records(g.out, '/cmd_vel') if r['wall'] < killed_at]
-    last_command = commands[-1]['clock']        # plant time of the last command before the kill
-    stop = guard_timeout_after(g.out, last_command)
+    seen_last = commands[-1]['clock']           # the probe's clock at the last command it saw
+    stop = guard_timeout_after(g.out, seen_last)
     assert stop is not None
-    assert stop['stamp'] - last_command <= COMMAND_TIMEOUT + PLANT_STEP + 0.02
+    # The plant's own age of the command it timed out on: the probe, loaded, can get the
+    # controller's last command after the kill and so miss it (CI: 0.55 s = 0.5 + 1/20 s).
+    age = float(stop['values']['command_age'])
+    assert stop['stamp'] - age >= seen_last - 2 * PLANT_STEP
+    assert age <= COMMAND_TIMEOUT + PLANT_STEP + 0.02
     assert float(stop['values']['v_left_setpoint']) == 0.0 == float(stop['values']['v_right_setpoint'])
     assert 'resuming the trajectory at' in output
     assert done['data'] in GOAL

@@ -52,6 +52,7 @@ def test_stops_when_no_command_arrives_within_the_timeout():
     after = guard.update(last_command_at + 0.5 + DT)
     assert before.reason == PASSED and before.v_left == pytest.approx(0.2)
     assert (after.v_left, after.v_right, after.reason) == (0.0, 0.0, TIMEOUT)
+    assert guard.last_command_at == pytest.approx(last_command_at)
     # The stale command never comes back by itself.
     assert drive(guard, cmd, 2.0, 1.0, resend=False).reason == TIMEOUT
 

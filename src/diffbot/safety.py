@@ -98,6 +98,11 @@ class CommandGuard:
         """The most recent setpoint from ``update``, or None before the first."""
         return self._last
 
+    @property
+    def last_command_at(self) -> Optional[float]:
+        """Plant time (s) the command now held was received; None when there is none."""
+        return self._received_at
+
     def command(self, cmd: BodyTwist, now: float) -> bool:
         """Take one received command (v m/s, omega rad/s) at plant time ``now``; False if dropped.
 

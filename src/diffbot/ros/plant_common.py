@@ -455,6 +455,8 @@ class PlantSupervisor:
         values = {'reason': reason, 'clamped': 'true' if setpoint.clamped else 'false',
                   'v_left_setpoint': f'{setpoint.v_left:.4f}',
                   'v_right_setpoint': f'{setpoint.v_right:.4f}'}
+        if self.guard.last_command_at is not None:       # s since the command held arrived
+            values['command_age'] = f'{setpoint.stamp - self.guard.last_command_at:.4f}'
         values.update({f'rejected/{k}': v for k, v in self.guard.rejected.items()})
         values.update({f'refused/{k}': v for k, v in self.refused.items()})
         values.update({f'stops/{k}': v for k, v in self.guard.stops.items()})
