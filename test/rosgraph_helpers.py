@@ -80,16 +80,22 @@ def launch_and_wait(launch_file: str, args: dict, env: dict, log: Path, timeout:
     """
     launch = RosLaunch(launch_file, args, env, log, netns)
     try:
-        code = launch.wait(timeout)
-        if code is None:
-            raise AssertionError(f'{launch_file} did not finish within {timeout:.0f} s:\n'
-                                 f'{launch.output()[-4000:]}')
-        died = launch.died_nodes()
-        if died:
-            raise AssertionError(f'{launch_file}: ' + '\n'.join(died) + '\n' + launch.output()[-4000:])
-        return launch
+        return wait_ended(launch, timeout)
     finally:
         launch.stop()
+
+
+def wait_ended(launch: RosLaunch, timeout: float) -> RosLaunch:
+    """Wait for a running launch to end by itself; AssertionError with its output when it did
+    not end within ``timeout`` s or a node died."""
+    name = launch.launch_file
+    if launch.wait(timeout) is None:
+        raise AssertionError(f'{name} did not finish within {timeout:.0f} s:\n'
+                             f'{launch.output()[-4000:]}')
+    died = launch.died_nodes()
+    if died:
+        raise AssertionError(f'{name}: ' + '\n'.join(died) + '\n' + launch.output()[-4000:])
+    return launch
 
 
 # ------------------------------------------------------------------------------- netns

@@ -44,7 +44,7 @@ from diffbot.sim.disturbances import SensorDropout
 from diffbot.sim.scenario import load_scenario
 from diffbot.trajectory import load_trajectory
 from diffbot.wheel_loop import WheelLoopConfig
-from rosgraph_helpers import launch_and_wait, ros_environment, ros_graph
+from rosgraph_helpers import ros_environment, ros_graph, wait_ended
 
 GEOMETRY = RobotGeometry()
 STEP = 0.002                        # s, the world's step
@@ -158,6 +158,8 @@ def test_imu_dropout_takes_the_chip_off_the_bus(tmp_path):
 # ----------------------------------------------------------------------------- with a master
 START_TIMEOUT = 40.0        # s of wall time for the emulated robot to start on a loaded machine
 READY = 'world time 0 is ROS time'          # the emulated node's last start-up line
+LAPTOP_READY = ('dead_reckoning estimator publishing', 'ekf estimator publishing',
+                'controller on the', 'reference path')      # controller.launch's nodes are up
 ERROR = 2                   # diagnostic_msgs/DiagnosticStatus.ERROR
 
 
@@ -188,29 +190,42 @@ def test_the_paper_trajectory_through_the_real_drivers_meets_the_simulated_bound
     with ros_graph(tmp_path) as env:
         record = Process(['rosbag', 'record', '-O', str(diagnostics_bag), '/diagnostics',
                           '__name:=record_diagnostics'], env, tmp_path / 'record.log')
-        plant = None
+        controller = plant = None
         try:
+            # The laptop's side first, waiting for the robot: on the robot it has a machine of its
+            # own, here its start-up (five Python processes, about 7 s of both cores) would starve
+            # the plant's 250 Hz IMU loop in its first seconds (docs/hardware.md).
+            controller = RosLaunch('controller.launch', {'record': True, 'bag': bag,
+                                                         'exit_when_done': True},
+                                   env, tmp_path / 'controller.log')
+            for line in LAPTOP_READY:
+                wait_for(controller, line)
             plant = emulated_plant(tmp_path, env, imu=imu, encoders=encoders,
                                    allowed_publishers='/robot_controller/lqr_DR')
             wait_for(plant, READY)         # the robot stood still while the IMU calibrated
-            launch_and_wait('controller.launch', {'record': True, 'bag': bag, 'exit_when_done': True},
-                            env, tmp_path / 'controller.log', trajectory.duration + 40.0)
+            wait_ended(controller, trajectory.duration + 40.0)
         finally:
+            if controller is not None:
+                controller.stop()
             record.stop()                  # first: the bag holds the run, not the shutdown
             if plant is not None:
                 plant.stop()
     assert not plant.died_nodes(), plant.output()[-4000:]
     check_imu_messages(bag, imu)
+    run = read_run(bag)
+    done_at = next(t for t, status in run.status if status.startswith('done'))
     diagnostics = read_diagnostics(diagnostics_bag)
+    # OK throughout the run: from the chip's second status (the first may come before its rate
+    # window is full) to the goal, after which the laptop's side shuts down on the same cores.
     chip = [d for d in diagnostics if d[1] == f'diffbot imu: {imu.upper()}']
-    assert chip and all(d[2] == 0 for d in chip[1:]), [d[3] for d in chip if d[2]]   # OK throughout
+    during = [d for d in chip[1:] if d[0] <= done_at]
+    assert during and all(d[2] == 0 for d in during), [d[3] for d in during if d[2]]
     for name in ('diffbot wheels', 'diffbot encoders', 'diffbot cmd_vel: publishers'):
         assert all(d[2] == 0 for d in diagnostics if d[1] == name), name   # no false alarm
     if imu == 'bno055':
         last = chip[-1][4]
         assert last['calibration_restored'] == 'true'
         assert [last[f'calibration/{k}'] for k in ('system', 'gyro', 'accel', 'mag')] == ['3'] * 4
-    run = read_run(bag)
     metrics = tracking_metrics(trajectory, to_world(trajectory.start_pose(), run.truth))
     assert run.end_reason == 'goal_reached'
     assert metrics.goal_distance <= 0.05

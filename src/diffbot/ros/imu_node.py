@@ -8,7 +8,8 @@
                            from config/hardware.yaml (imu.*_var), never zero;
                            orientation_covariance[0] = -1 for the MPU6050, which has none.
              /diagnostics  'diffbot imu: <chip>': rate, age, I2C errors, failed reads, recoveries,
-                           the gyro bias, and the BNO055's calibration status and file
+                           the gyro bias, the BNO055's calibration status and file, and
+                           publish_dropped (messages the outbox had no room for)
 
 Start-up (``diffbot.drivers.open_imu``): the chip is started through the Adafruit library; the
 BNO055's calibration offsets are restored from imu.bno055.calibration_file if it exists; the gyro
@@ -17,7 +18,8 @@ warning saying what moved, and retried; the node gives up with one line after im
 batches). Then the chip is polled at its rate (BNO055 100 Hz, MPU6050 250 Hz). I2C errors are
 retried, counted and reported, never raised; a BNO055 that reports itself fully calibrated for
 its mode saves its offsets when the node ends (save_calibration_on_close), so the calibration
-survives a reboot.
+survives a reboot. The read loop hands its messages to an ``outbox.Outbox`` (a thread that
+publishes them), so that rospy's wait at every publication never delays the next read.
 
 Configuration: the imu section of config/hardware.yaml (``~hardware_config`` names another file;
 ``~imu`` overrides imu.type, as plant.launch's imu:= does), /diffbot/plant_supervision/diagnostics.
@@ -39,6 +41,7 @@ from diffbot.drivers.config import ImuConfig
 from diffbot.drivers.imu import open_imu
 from diffbot.kinematics import RobotGeometry
 from diffbot.ros import convert, params
+from diffbot.ros.outbox import Outbox
 from diffbot.ros.plant_common import (OK, WARN, DiagnosticsSchedule, diagnostic_status,
                                       imu_monitor, load_hardware, load_supervision,
                                       run_hardware_node)
@@ -84,6 +87,7 @@ class ImuNode:
         q = ros.plant.queue_size
         self.pub = publisher(ros.topics.imu, Imu, queue_size=q)
         self.diag_pub = publisher('/diagnostics', DiagnosticArray, queue_size=10)
+        self.outbox = Outbox('imu-publish', capacity=max(1, round(config.rate)))   # 1 s of samples
         rospy.on_shutdown(self.shutdown)
         self._thread = threading.Thread(target=self._run, name='imu-loop', daemon=True)
         self._thread.start()
@@ -131,10 +135,7 @@ class ImuNode:
                 self.monitor.reading(now, sample.stamp, w + accel, ranged=w)
                 msg = convert.imu_msg_from_sample(sample, self.frame)
                 msg.linear_acceleration_covariance = self._acc_cov
-                try:
-                    self.pub.publish(msg)
-                except rospy.ROSException:        # shutting down
-                    break
+                self.outbox.put(self.pub, msg)
             else:
                 self.monitor.rejected('i2c', now)      # every retry failed: no sample this time
             if time.monotonic() >= next_status:
@@ -172,6 +173,7 @@ class ImuNode:
         values.update({'i2c_errors': stats.i2c_errors, 'failed_reads': stats.failed_reads,
                        'bias_rejections': stats.bias_rejections,
                        'recoveries': getattr(self.chip, 'recoveries', 0),
+                       'publish_dropped': self.outbox.dropped,
                        'gyro_bias': ' '.join(f'{b:.5f}' for b in self.reader.bias)})
         if calibration is not None:
             values.update({'calibration/system': calibration.system, 'calibration/gyro': calibration.gyro,
@@ -188,14 +190,12 @@ class ImuNode:
             msg = DiagnosticArray()
             msg.header.stamp = convert.sec_to_stamp(now)
             msg.status = [status]
-            try:
-                self.diag_pub.publish(msg)
-            except rospy.ROSException:
-                pass
+            self.outbox.put(self.diag_pub, msg)
 
     # -------------------------------------------------------------------- shutdown
     def shutdown(self) -> None:
-        """End the read loop, then release the chip (the BNO055 saves its calibration here)."""
+        """End the read loop and send what it left, then release the chip (the BNO055 saves its
+        calibration here)."""
         with self._lock:
             if self._shut_down:
                 return
@@ -203,6 +203,7 @@ class ImuNode:
         self._stop.set()
         if threading.current_thread() is not self._thread:
             self._thread.join(JOIN_TIMEOUT)
+        self.outbox.close()
         self.reader.close()
 
 

@@ -107,6 +107,7 @@ class RosLaunch(Process):
 
     def __init__(self, launch_file: str, args: dict, env: dict, log: Path,
                  netns: Optional[str] = None):
+        self.launch_file = launch_file
         argv = [f'{k}:={_launch_value(v)}' for k, v in args.items()]
         super().__init__(['roslaunch', '--wait', 'diffbot', launch_file] + argv, env, log, netns)
 
