@@ -92,7 +92,7 @@ def test_sim_cli_bad_input_is_one_line_exit_2(tmp_path):
 
 
 def test_compare_runs_the_suite_and_writes_the_table(tmp_path):
-    from diffbot.compare import CompareConfig, run_suite, targets, write_report
+    from diffbot.compare import CompareConfig, run_suite, write_report
     config = CompareConfig(scenarios=('straight',), controllers=('lqr', 'pid'), estimators=('ekf', 'truth'), seeds=2)
     results = run_suite(config, workers=2)
     assert set(results) == {('straight', c, e) for c in ('lqr', 'pid') for e in ('ekf', 'truth')}

@@ -8,7 +8,7 @@ from scipy.stats import chi2
 from diffbot.estimation import make_pipeline
 from diffbot.estimation.ekf import BG, TH, VL, VR, Ekf, EkfConfig
 from diffbot.estimation.measurement import Measurement, MeasurementError
-from diffbot.kinematics import arc_step, wrap_angle
+from diffbot.kinematics import wrap_angle
 from diffbot.types import BodyTwist
 from synthetic import GEOM, TOUR, commands, drive, gyro_samples, wheel_angles
 

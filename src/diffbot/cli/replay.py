@@ -1,7 +1,6 @@
 """``python -m diffbot replay BAG``: recorded sensor data through the estimators, offline."""
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import sys
 from dataclasses import dataclass

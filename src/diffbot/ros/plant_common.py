@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 import threading
 from collections import Counter, deque
 from dataclasses import dataclass, field
