@@ -149,7 +149,6 @@ def test_empty_bag_is_one_line_exit_2(tmp_path):
 
 
 def test_unsorted_stamps_are_reported_processed_and_exit_2(tmp_path):
-    from diffbot.bagio import BagWriter
     from synthetic import Segment
     d = drive([Segment(1.0, 0.1, 0.1), Segment(1.0, 0.2, 0.2)])
     wheels = wheel_angles(d)

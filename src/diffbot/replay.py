@@ -216,9 +216,8 @@ def run_replay(bag: str | Path, estimators: Sequence[str], topics: Topics = Topi
     metrics = {}
     for name, track in tracks.items():
         a = track.array()
-        m = {'estimates': int(len(a)), 'rejected': dict(pipelines[name].rejections)}
-        if feed.dropped_old:       # not fed to any estimator; the key the nodes' diagnostics use
-            m['rejected']['order/out_of_order'] = feed.dropped_old
+        # the ordering's drops were fed to no estimator; counted under the nodes' key
+        m = {'estimates': int(len(a)), 'rejected': {**pipelines[name].rejections, **feed.rejections}}
         if len(truth_a) >= 2 and len(a):
             m.update(estimation_metrics(a[:, 0], a[:, 1:4], truth_a[:, 0], truth_a[:, 1:4]).as_dict())
         if len(a):

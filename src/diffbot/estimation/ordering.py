@@ -94,6 +94,8 @@ class StampOrder:
 
 #: The sensor streams, in tie-breaking order; commands (stamped on arrival) go after them.
 SENSOR_STREAMS = ('wheels', 'imu', 'odometry')
+#: The rejection reason of a reading that came after newer ones had been fed.
+OUT_OF_ORDER = 'order/out_of_order'
 
 
 class OrderedInput:
@@ -130,6 +132,12 @@ class OrderedInput:
     def first_dropped(self) -> float:
         """The stamp (s) of the oldest reading dropped that way; inf when none was."""
         return self.order.first_dropped
+
+    @property
+    def rejections(self) -> dict[str, int]:
+        """The drops as a rejection count under OUT_OF_ORDER (the nodes' and the replay's key),
+        empty when there were none."""
+        return {OUT_OF_ORDER: self.order.dropped_old} if self.order.dropped_old else {}
 
     def _feed(self, ready) -> list:
         out = []

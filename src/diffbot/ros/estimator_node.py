@@ -63,7 +63,7 @@ from diffbot.diagnostics import FROZEN, ClockMonitor, Health, Level, SensorMonit
 from diffbot.estimation import ESTIMATORS, EstimationConfig, make_pipeline
 from diffbot.estimation.pipeline import SENSORS_USED
 from diffbot.estimation.imu_mount import ImuMount, parse_mount
-from diffbot.estimation.ordering import OrderedInput
+from diffbot.estimation.ordering import OUT_OF_ORDER, OrderedInput
 from diffbot.kinematics import RobotGeometry
 from diffbot.ros import convert, params
 from diffbot.ros.diagnostics import DiagnosticsPublisher, ReachableWatchdog, load_config
@@ -291,11 +291,8 @@ class EstimatorNode:
         return counts
 
     def _fed_rejections(self) -> dict:
-        """The pipeline's rejection counts and the ordering's drops ('order/out_of_order')."""
-        counts = dict(self.pipeline.rejections)
-        if self.order.dropped_old:
-            counts['order/out_of_order'] = self.order.dropped_old
-        return counts
+        """The pipeline's rejection counts and the ordering's drops (ordering.OUT_OF_ORDER)."""
+        return {**self.pipeline.rejections, **self.order.rejections}
 
     def _summary(self) -> None:
         rejected = dict(Counter(self._fed_rejections()) + self.rejected)
@@ -377,7 +374,7 @@ class EstimatorNode:
                  ('inbox', str(len(self._inbox))), ('inbox_max', str(self.inbox_max)),
                  ('clock_resets', str(self.resets))]
         extra += [(f'rejected/{k}', str(v)) for k, v in sorted({**rejections, **own}.items())]
-        if 'order/out_of_order' in rejections:
+        if OUT_OF_ORDER in rejections:
             extra.append(('first_out_of_order_stamp', f'{self.order.first_dropped:.3f}'))
         estimate = estimator_health('estimate', {s: inputs[s] for s in self.fused}, self._latest, extra)
         return [estimate] + list(inputs.values()) + ([clock] if clock is not None else [])

@@ -2,10 +2,11 @@
 
 rospy's queued publisher (``QueuedConnection.write_data``) ends every publication, once per
 subscriber, with ``time.sleep(0)``: it hands the GIL to the connection's writer thread and then
-waits to get it back behind every other thread of the process that is ready to run. Measured in
-the emulated robot (the world, the plant and the IMU node in one interpreter, docs/ros.md): one
-/imu/data publication to one subscriber took 0.4-0.8 ms at the median and 10-15 ms at p99,
-enough to make a 250 Hz read loop miss its ticks; without that wait it took 0.04 ms.
+waits to get it back behind every other thread of the process that is ready to run. Measured
+in the emulated robot (the world, the plant and the IMU node in one interpreter;
+docs/hardware.md, section 5): one /imu/data publication to one subscriber took 0.4-0.8 ms at
+the median and 10-15 ms at p99, enough to make a 250 Hz read loop miss its ticks; without that
+wait it took 0.04 ms.
 
 ``Outbox`` takes messages from the loop at once (a deque append and a notify) and publishes
 them in order from its own thread. It holds at most ``capacity`` messages; when full it drops
