@@ -214,14 +214,17 @@ def test_the_paper_trajectory_through_the_real_drivers_meets_the_simulated_bound
     check_imu_messages(bag, imu)
     run = read_run(bag)
     done_at = next(t for t, status in run.status if status.startswith('done'))
+    # Judged up to the goal: after it the laptop's side shuts down on the same two cores, which
+    # slows the plant's loops too (CI: the encoders at 79.5 Hz for a moment, 2.7 s after the goal).
     diagnostics = read_diagnostics(diagnostics_bag)
-    # OK throughout the run: from the chip's second status (the first may come before its rate
-    # window is full) to the goal, after which the laptop's side shuts down on the same cores.
+    during = [d for d in diagnostics if d[0] <= done_at]
+    # OK throughout: from the chip's second status (the first may come before its rate window
+    # is full).
     chip = [d for d in diagnostics if d[1] == f'diffbot imu: {imu.upper()}']
-    during = [d for d in chip[1:] if d[0] <= done_at]
-    assert during and all(d[2] == 0 for d in during), [d[3] for d in during if d[2]]
+    chip_during = [d for d in chip[1:] if d[0] <= done_at]
+    assert chip_during and all(d[2] == 0 for d in chip_during), [d[3] for d in chip_during if d[2]]
     for name in ('diffbot wheels', 'diffbot encoders', 'diffbot cmd_vel: publishers'):
-        assert all(d[2] == 0 for d in diagnostics if d[1] == name), name   # no false alarm
+        assert all(d[2] == 0 for d in during if d[1] == name), name   # no false alarm
     if imu == 'bno055':
         last = chip[-1][4]
         assert last['calibration_restored'] == 'true'
