@@ -25,6 +25,10 @@ CLOCK_START = float(load_yaml(CONFIG_DIR / 'ros.yaml')['plant']['clock_start'])
 #: s of simulated time a command may take from the script to the recorder: the plant's command
 #: guard stops the wheels after 0.5 s without one, so a later command would be a failed run.
 COMMAND_LATENCY = 0.5
+#: s, one /clock period (plant.loop_rate 100 Hz): rosbag stamps a message with the newest /clock
+#: it has received, which on a loaded machine can be a tick behind the clock the script
+#: published at (CI: the step of t = 1.0 s recorded at 0.99 s).
+CLOCK_TICK = 1.0 / float(load_yaml(CONFIG_DIR / 'ros.yaml')['plant']['loop_rate'])
 
 
 @pytest.fixture(scope='module')
@@ -62,7 +66,7 @@ def test_recorded_bag_replays_offline_through_the_ekf(recorded):
 
 def test_recorded_cmd_vel_follows_the_scenarios_command_script(recorded):
     # Each command the recorder got at simulated time t is a script step in force at some time in
-    # [t - COMMAND_LATENCY, t]; and every step of the script reached the bag.
+    # [t - COMMAND_LATENCY, t + CLOCK_TICK]; and every step of the script reached the bag.
     scenario = load_scenario(SCENARIO)
     steps = [(s.t, (s.v, s.omega)) for s in scenario.commands]
 
@@ -77,7 +81,8 @@ def test_recorded_cmd_vel_follows_the_scenarios_command_script(recorded):
                 for item in BagReader(recorded) if item.kind == 'cmd_vel']
     assert commands
     for t, twist in commands:
-        window = [t - COMMAND_LATENCY + k * 0.01 for k in range(int(COMMAND_LATENCY / 0.01) + 1)]
+        window = [t - COMMAND_LATENCY + k * 0.01
+                  for k in range(int(round((COMMAND_LATENCY + CLOCK_TICK) / 0.01)) + 1)]
         assert any(in_force(tau) == twist for tau in window), (t, twist)
     assert {twist for _, twist in steps} <= {twist for _, twist in commands}
 
