@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from diffbot import bag_decode, bagio
+from diffbot.bag_columns import ITEM_KINDS, item_row, read_columns
 from diffbot.bagio import BagReader, BagWriter, Topics
 from diffbot.types import BodyTwist, ImuSample, Pose2D, WheelAngles
 
@@ -54,7 +55,27 @@ def assert_fast_equals_generic(path):
     mismatched = [i for i, (a, b) in enumerate(zip(fast, reference)) if not same(a, b)]
     assert not mismatched, (fast[mismatched[0]], reference[mismatched[0]])
     assert reader.rejected == rejected
+    assert_columns_equal_items(path)
     return fast
+
+
+def assert_columns_equal_items(path):
+    """bag_columns' tables hold what iterating the reader gives, item for item (no odometry:
+    it has no table), and the same error where the bag breaks off."""
+    reader, items, error = BagReader(path), [], None
+    try:
+        for item in reader:
+            items.append(item)
+    except bagio.BagError as exc:
+        error = str(exc)
+    columns = read_columns(path)
+    assert columns.error == error
+    assert (columns.rejected, columns.message_count) == (reader.rejected, reader.message_count)
+    assert len(columns.code) == len(items)
+    for i, item in enumerate(items):
+        assert (ITEM_KINDS[columns.code[i]], columns.bag_time[i]) == (item.kind, item.bag_time)
+        row = columns.tables[item.kind][columns.row[i]]
+        assert np.array_equal(row, np.array(item_row(item)), equal_nan=True), (item, row)
 
 
 def imu(stamp, rate=0.3, orientation=None, cov=np.diag([4e-4] * 3)):
@@ -228,3 +249,4 @@ def test_a_damaged_record_ends_the_bag_after_the_messages_before_it(tmp_path):
         for item in BagReader(path):
             items.append(item)
     assert len(items) == 12
+    assert_columns_equal_items(path)

@@ -23,6 +23,7 @@ deserialiser followed by ``diffbot.bagio``'s decoders, field for field.
 from __future__ import annotations
 
 import struct
+from dataclasses import dataclass
 from itertools import chain
 from typing import Callable, Iterator
 
@@ -162,11 +163,16 @@ def _cov3_mask(cov: np.ndarray) -> np.ndarray:
     return (cov[:, 0] != -1.0) & np.any(cov != 0.0, axis=1)
 
 
-def decode_imu_batch(arr, start, length) -> list:
-    """ImuSamples (or None where the layout does not fit), as bagio.decode_imu makes them."""
+def _imu_floats(arr, start, length):
+    """Each sensor_msgs/Imu's stamp (s), whether it has the layout, and its 37 float64."""
     stamp, body, fits = _header(arr, start, start + length)
     fits &= body + 8 * 37 == start + length
-    f = _floats(arr, body, 37)
+    return stamp, fits, _floats(arr, body, 37)
+
+
+def decode_imu_batch(arr, start, length) -> list:
+    """ImuSamples (or None where the layout does not fit), as bagio.decode_imu makes them."""
+    stamp, fits, f = _imu_floats(arr, start, length)
     orientation, o_cov = f[:, 0:4], f[:, 4:13]
     rate, r_cov, accel = f[:, 13:16], f[:, 16:25].reshape(-1, 3, 3), f[:, 25:28]
     has_orientation = (o_cov[:, 0] != -1.0) & np.any(orientation != 0.0, axis=1)
@@ -182,8 +188,9 @@ def decode_imu_batch(arr, start, length) -> list:
     return out
 
 
-def decode_joint_state_batch(arr, start, length) -> list:
-    """WheelAngles (or None where the names are not exactly the contract's two, in its order)."""
+def _wheel_positions(arr, start, length):
+    """Each sensor_msgs/JointState's stamp (s), whether it is in the contract's layout (exactly
+    the two wheel names, in its order), and its (left, right) positions, rad."""
     end = start + length
     stamp, body, fits = _header(arr, start, end)
     names = np.frombuffer(_WHEEL_NAMES, np.uint8)
@@ -195,6 +202,12 @@ def decode_joint_state_batch(arr, start, length) -> list:
     eff_at = vel_at + 4 + 8 * _u32(arr, vel_at)
     fits &= eff_at + 4 <= end
     fits &= eff_at + 4 + 8 * _u32(arr, eff_at) == end
+    return stamp, fits, positions
+
+
+def decode_joint_state_batch(arr, start, length) -> list:
+    """WheelAngles (or None where the names are not exactly the contract's two, in its order)."""
+    stamp, fits, positions = _wheel_positions(arr, start, length)
     return [WheelAngles(t, left, right) if ok else None
             for ok, t, (left, right) in zip(fits.tolist(), stamp.tolist(), positions.tolist())]
 
@@ -236,6 +249,60 @@ def decode_odometry_batch(arr, start, length) -> list:
     return [BodyTwist(t, v, w, cov[i]) if ok else None
             for i, (ok, t, v, w) in enumerate(zip(fits.tolist(), stamp.tolist(), f[:, 43].tolist(),
                                                   f[:, 48].tolist()))]
+
+
+# --------------------------------------------------------------------------- tables
+#: The columns of each kind's table (``read_blocks``); units as the core types'.
+#: imu: the angular velocity in imu_link (rad/s) and its covariance row by row, all NaN where
+#: the message gives none (bagio's _cov3). truth: the pose in odom (m, m, rad). mount: the
+#: base_link -> imu frame rotation (x, y, z, w).
+TABLE_COLUMNS = {
+    'wheels': ('stamp', 'left', 'right'),
+    'imu': ('stamp', 'wx', 'wy', 'wz') + tuple(f'cov{i}' for i in range(9)),
+    'cmd_vel': ('stamp', 'v', 'omega'),
+    'truth': ('stamp', 'x', 'y', 'theta'),
+    'mount': ('qx', 'qy', 'qz', 'qw'),
+}
+
+
+def _imu_table(arr, start, length, bag_time):
+    stamp, fits, f = _imu_floats(arr, start, length)
+    cov = np.where(_cov3_mask(f[:, 16:25])[:, None], f[:, 16:25], np.nan)
+    return fits, np.column_stack([stamp, f[:, 13:16], cov])
+
+
+def _wheels_table(arr, start, length, bag_time):
+    stamp, fits, positions = _wheel_positions(arr, start, length)
+    return fits, np.column_stack([stamp, positions])
+
+
+def _twist_table(arr, start, length, bag_time):
+    f = _floats(arr, start, 6)
+    return length == 48, np.column_stack([bag_time, f[:, 0], f[:, 5]])
+
+
+def _truth_table(arr, start, length, bag_time):
+    stamp, fits, f = _odometry(arr, start, length)
+    yaw = [yaw_from_quaternion(*q) for q in f[:, 3:7].tolist()]
+    return fits, np.column_stack([stamp, f[:, 0], f[:, 1], np.array(yaw, dtype=float).reshape(-1)])
+
+
+#: kind -> (message type it needs, table decoder (arr, start, length, bag_time) -> (fits, table)).
+TABLE_DECODERS = {
+    'wheels': (MSG_JOINT_STATE, _wheels_table),
+    'imu': (MSG_IMU, _imu_table),
+    'cmd_vel': (MSG_TWIST, _twist_table),
+    'truth': (MSG_ODOMETRY, _truth_table),
+}
+
+
+@dataclass
+class TableBlock:
+    """A run of messages of one chunk as tables. kinds: (n,) each message's kind (a BagItem kind),
+    in bag order; bag_time: (n,) s; tables: kind -> its messages' rows in order (TABLE_COLUMNS)."""
+    kinds: np.ndarray
+    bag_time: np.ndarray
+    tables: dict
 
 
 # --------------------------------------------------------------------------- one message
@@ -367,12 +434,13 @@ class _Chunks:
         self._file.close()
 
 
-def read_items(path, reader, connections, kinds: dict, generic: Generic) -> Iterator[BagItem]:
+def read_items(path, reader, connections, kinds: dict, generic: Generic,
+               as_tables: bool = False) -> Iterator[BagItem]:
     """BagItems of ``connections`` (rosbags Connections of an open Reader) in bag order.
 
     kinds: connection id -> BagItem kind. generic(conn, bag_time, raw) decodes one message the
     slow way (used for anything the batch decoders do not take). Raises ValueError where the bag
-    is damaged; the items before that have been yielded.
+    is damaged; the items before that have been yielded. as_tables: see ``read_blocks``.
     """
     times, ranks, chunk_pos, offsets = _index(reader, connections)
     if not len(times):
@@ -381,10 +449,45 @@ def read_items(path, reader, connections, kinds: dict, generic: Generic) -> Iter
     try:
         bounds = np.flatnonzero(np.diff(chunk_pos)) + 1
         for lo, hi in zip(np.r_[0, bounds].tolist(), np.r_[bounds, len(times)].tolist()):
-            yield from _chunk_items(chunks.get(int(chunk_pos[lo])), connections, kinds, generic,
-                                    times[lo:hi], ranks[lo:hi], offsets[lo:hi])
+            run = chunks.get(int(chunk_pos[lo])), connections, kinds
+            block = _chunk_tables(*run, times[lo:hi], ranks[lo:hi], offsets[lo:hi]) if as_tables else None
+            if block is None:
+                yield from _chunk_items(*run, generic, times[lo:hi], ranks[lo:hi], offsets[lo:hi])
+            else:
+                yield block
     finally:
         chunks.close()
+
+
+def read_blocks(path, reader, connections, kinds: dict, generic: Generic) -> Iterator:
+    """As ``read_items``, but each run of messages of one chunk that the table decoders take
+    whole comes as one TableBlock; the others come as BagItems, as ``read_items`` gives them."""
+    return read_items(path, reader, connections, kinds, generic, as_tables=True)
+
+
+def _chunk_tables(buf: bytes, connections, kinds, times, ranks, offsets):
+    """The TableBlock of one run of messages in one chunk, or None unless every message in it has
+    its table's layout (the run then goes message by message)."""
+    arr = np.frombuffer(buf, np.uint8)
+    conn_ids = np.array([c.id for c in connections], np.int64)[ranks]
+    start, length, ok = _message_spans(arr, offsets, conn_ids, times)
+    if not ok.all():
+        return None
+    bag_time = times * 1e-9
+    kind_of = np.array([kinds[c.id] for c in connections], dtype=object)
+    tables = {}
+    for kind in set(kind_of.tolist()):
+        decoder = TABLE_DECODERS.get(kind)
+        of_kind = np.flatnonzero(kind_of == kind)
+        if decoder is None or any(connections[r].msgtype != decoder[0] for r in of_kind.tolist()):
+            return None
+        sel = np.flatnonzero(np.isin(ranks, of_kind))
+        if len(sel):
+            fits, table = decoder[1](arr, start[sel], length[sel], bag_time[sel])
+            if not fits.all():
+                return None
+            tables[kind] = table
+    return TableBlock(kind_of[ranks], bag_time, tables)
 
 
 def _chunk_items(buf: bytes, connections, kinds, generic, times, ranks, offsets) -> Iterator[BagItem]:

@@ -153,9 +153,17 @@ class BagReader:
         self.rejected[key] = self.rejected.get(key, 0) + 1
 
     def __iter__(self) -> Iterator[BagItem]:
-        from rosbags.rosbag1 import Reader, ReaderError
-
         from diffbot.bag_decode import read_items
+        return self._read(read_items)
+
+    def blocks(self) -> Iterator:
+        """As iterating, but runs of messages that fit the tables come as bag_decode.TableBlocks
+        (diffbot.bag_columns gathers them into one table per kind)."""
+        from diffbot.bag_decode import read_blocks
+        return self._read(read_blocks)
+
+    def _read(self, read) -> Iterator:
+        from rosbags.rosbag1 import Reader, ReaderError
 
         if not self.path.exists():
             raise BagError(f'{self.path}: no such file')
@@ -184,7 +192,7 @@ class BagReader:
             def generic(conn, bag_time, raw):
                 return self._decode(store, kinds[conn.id], conn.topic, conn.msgtype, bag_time, raw)
             try:   # the contract's fixed-layout messages in batches; anything else one by one
-                yield from read_items(self.path, reader, conns, kinds, generic)
+                yield from read(self.path, reader, conns, kinds, generic)
             except (ReaderError, OSError, ValueError, KeyError, AssertionError, EOFError) as exc:
                 raise BagError(f'{self.path}: bag breaks off ({_one_line(exc)})') from None
         finally:

@@ -67,6 +67,7 @@ class RobotGeometry:
         return math.pi * self.wheel_diameter / self.counts_per_wheel_rev
 
 
+@register_jitable
 def body_from_wheels(v_right: float, v_left: float, track_width: float) -> tuple[float, float]:
     """(v, omega) of the body from wheel ground speeds (paper eqs 3 and 4, with 2l = W).
 
@@ -75,10 +76,18 @@ def body_from_wheels(v_right: float, v_left: float, track_width: float) -> tuple
     return 0.5 * (v_right + v_left), (v_right - v_left) / track_width
 
 
+@register_jitable
 def wheels_from_body(v: float, omega: float, track_width: float) -> tuple[float, float]:
     """(v_right, v_left) wheel ground speeds, m/s, for body speed v (m/s) and rate omega (rad/s)."""
     half = 0.5 * omega * track_width
     return v + half, v - half
+
+
+@register_jitable
+def matrix(rows: int, cols: int, values: tuple) -> np.ndarray:
+    """A rows x cols float array from its elements row by row. In numba-compiled code this is
+    several times cheaper than np.array of nested lists (which builds the lists first)."""
+    return np.array(values, dtype=np.float64).reshape(rows, cols)
 
 
 @register_jitable
@@ -116,14 +125,14 @@ def arc_step_jacobians(theta: float, ds: float, dtheta: float) -> tuple[np.ndarr
     chord = ds * sinc(half)
     heading = theta + half
     c, s = math.cos(heading), math.sin(heading)
-    F = np.array([[1.0, 0.0, -chord * s],
-                  [0.0, 1.0, chord * c],
-                  [0.0, 0.0, 1.0]])
+    F = matrix(3, 3, (1.0, 0.0, -chord * s,
+                      0.0, 1.0, chord * c,
+                      0.0, 0.0, 1.0))
     dchord_dds = sinc(half)
     dchord_ddtheta = 0.5 * ds * dsinc(half)
-    G = np.array([[dchord_dds * c, dchord_ddtheta * c - 0.5 * chord * s],
-                  [dchord_dds * s, dchord_ddtheta * s + 0.5 * chord * c],
-                  [0.0, 1.0]])
+    G = matrix(3, 2, (dchord_dds * c, dchord_ddtheta * c - 0.5 * chord * s,
+                      dchord_dds * s, dchord_ddtheta * s + 0.5 * chord * c,
+                      0.0, 1.0))
     return F, G
 
 

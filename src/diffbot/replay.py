@@ -31,12 +31,14 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from diffbot.bag_columns import ITEM_KINDS, read_columns
 from diffbot.bagio import BagError, BagReader, Topics
-from diffbot.estimation import EstimationConfig, load_estimation_config, make_pipeline
-from diffbot.estimation.ordering import SENSOR_STREAMS, OrderedInput
+from diffbot.estimation import EstimationConfig, ekf_batch, load_estimation_config, make_pipeline
+from diffbot.estimation.ordering import OUT_OF_ORDER, SENSOR_STREAMS, OrderedInput
 from diffbot.estimation.imu_mount import ImuMount
 from diffbot.kinematics import RobotGeometry
 from diffbot.metrics import estimation_metrics
+from diffbot.replay_order import feed_order
 from diffbot.types import Estimate
 
 ESTIMATES_HEADER = ['estimator', 't', 'x', 'y', 'theta', 'var_x', 'var_y', 'var_theta']
@@ -117,9 +119,10 @@ class OutputExists(Exception):
 
 @dataclass
 class EstimateTrack:
-    """Every estimate one estimator made, as arrays; theta unwrapped."""
+    """Every estimate one estimator made, as arrays; theta unwrapped. rows: (t, x, y, theta,
+    var_x, var_y, var_theta) tuples, or an array of them (the compiled path's)."""
     name: str
-    rows: list = field(default_factory=list)   # (t, x, y, theta, var_x, var_y, var_theta)
+    rows: list = field(default_factory=list)
 
     def add(self, e: Estimate) -> None:
         self.rows.append((e.stamp, e.x, e.y, e.theta, e.pose_cov[0, 0], e.pose_cov[1, 1], e.pose_cov[2, 2]))
@@ -137,27 +140,118 @@ class ReplayResult:
     truth: np.ndarray                 # (k, 4): t, x, y, theta
     metrics: dict
     error: Optional[str] = None       # the one-line error when the bag could not be read whole
+    compiled: tuple = ()              # the estimators replayed by the compiled path
+
+
+@dataclass
+class _Replayed:
+    """What one way of replaying produced: tracks and rejections by estimator, and the bag's."""
+    tracks: dict
+    rejections: dict
+    truth: np.ndarray
+    error: Optional[str]
+    bag_rejected: dict
 
 
 def run_replay(bag: str | Path, estimators: Sequence[str], topics: Topics = Topics(),
                geometry: Optional[RobotGeometry] = None, config: Optional[EstimationConfig] = None,
                mount: Optional[ImuMount] = None, mount_from_bag: bool = True,
-               progress: bool = False, imu_frame: str = 'imu_link') -> ReplayResult:
+               progress: bool = False, imu_frame: str = 'imu_link', compiled: bool = True) -> ReplayResult:
     """Replay ``bag`` through each named estimator; reading errors end the replay, not the process.
 
     mount: the IMU's mounting rotation; when None, /tf_static's base_link -> ``imu_frame``
     transform is used if the bag has one (and mount_from_bag), otherwise the configured mount.
+    compiled: replay the estimators the compiled path takes (estimation.ekf_batch.supports) that
+    way, the others through the classes; False: everything through the classes. Both give the
+    same estimates and counts (test/test_replay_batch.py).
     """
     config = load_estimation_config() if config is None else config
     pipelines = {name: make_pipeline(name, geometry, config, mount=mount) for name in estimators}
+    use_bag_mount = mount is None and mount_from_bag
+    fast = [name for name in estimators if compiled and topics.odometry is None and ekf_batch.supports(pipelines[name])]
+    parts = []
+    if fast:
+        parts.append(_replay_compiled(bag, {n: pipelines[n] for n in fast}, topics, config, use_bag_mount, imu_frame))
+    rest = [name for name in estimators if name not in parts[0].tracks] if parts else list(estimators)
+    if rest:
+        parts.append(_replay_streamed(bag, {n: pipelines[n] for n in rest}, topics, config, use_bag_mount,
+                                      progress, imu_frame))
+    bag_view = parts[-1]
+    metrics = {}
+    for name in estimators:
+        part = next(p for p in parts if name in p.tracks)
+        a = part.tracks[name].array()
+        m = {'estimates': int(len(a)), 'rejected': part.rejections[name]}
+        if len(bag_view.truth) >= 2 and len(a):
+            m.update(estimation_metrics(a[:, 0], a[:, 1:4], bag_view.truth[:, 0], bag_view.truth[:, 1:4]).as_dict())
+        if len(a):
+            m['final_pose'] = {'x': float(a[-1, 1]), 'y': float(a[-1, 2]), 'theta': float(a[-1, 3])}
+        metrics[name] = m
+    if bag_view.bag_rejected:
+        metrics['bag_rejected'] = dict(bag_view.bag_rejected)
+    tracks = {name: next(p.tracks[name] for p in parts if name in p.tracks) for name in estimators}
+    return ReplayResult(tracks, bag_view.truth, metrics, bag_view.error,
+                        tuple(parts[0].tracks) if fast else ())
+
+
+def _sensor_topics(topics: Topics) -> dict:
+    return {'wheels': topics.joint_states, 'imu': topics.imu, 'odometry': topics.odometry}
+
+
+def _reading_error(bag, available: dict, message_count: int, topics: Topics, out_of_order: dict) -> Optional[str]:
+    """What is wrong with a bag that was read to its end, as one line; None when nothing is."""
+    needed = {k: v for k, v in (('wheel', topics.joint_states), ('odometry', topics.odometry)) if v}
+    if message_count == 0 and not available:
+        return f'{bag}: the bag is empty'
+    if not any(t in available for t in needed.values()):
+        return (f'{bag}: none of the needed topics ({", ".join(needed.values())}) is in the bag '
+                f'(it has: {", ".join(sorted(available)) or "nothing"})')
+    if out_of_order:
+        kinds = ', '.join(f'{n} {k}' for k, n in sorted(out_of_order.items()))
+        return (f'{bag}: messages out of order by their stamps ({kinds}); '
+                f'the stamp ordering dropped them or the estimators rejected them '
+                f'(counted in metrics.json)')
+    return None
+
+
+def _replay_compiled(bag, pipelines: dict, topics: Topics, config: EstimationConfig, use_bag_mount: bool,
+                     imu_frame: str) -> _Replayed:
+    """The bag as tables (bag_columns), its feeding order (replay_order.feed_order), each pipeline
+    over them compiled (estimation.ekf_batch). A pipeline the kernel stops on is left out of the
+    tracks (the classes then replay it)."""
+    columns = read_columns(bag, topics, imu_frame=imu_frame)
+    code = columns.code
+    fed = np.flatnonzero((code != ITEM_KINDS.index('truth')) & (use_bag_mount | (code != ITEM_KINDS.index('mount'))))
+    stamps = columns.stamps()
+    expected = np.array([topic is not None and topic in columns.available for topic in _sensor_topics(topics).values()])
+    order, dropped, _ = feed_order(code[fed], stamps[fed], expected, RECORDER_LAG, config.reorder_wait)
+    mounts = ekf_batch.mount_rows(columns.tables['mount'])
+    tracks, rejections = {}, {}
+    for name, pipeline in pipelines.items():
+        result = ekf_batch.run(pipeline, fed[order], code, columns.row, columns.tables, mounts)
+        if result is not None:
+            tracks[name] = EstimateTrack(name, result[0])
+            rejections[name] = {**result[1], **({OUT_OF_ORDER: int(dropped)} if dropped else {})}
+    out_of_order = {}
+    for kind in SENSOR_STREAMS:
+        s = stamps[code == ITEM_KINDS.index(kind)]
+        late = int(np.count_nonzero(s[1:] < np.maximum.accumulate(s)[:-1])) if len(s) > 1 else 0
+        if late:
+            out_of_order[kind] = late
+    error = columns.error or _reading_error(bag, columns.available, columns.message_count, topics, out_of_order)
+    return _Replayed(tracks, rejections, columns.tables['truth'].copy(), error, columns.rejected)
+
+
+def _replay_streamed(bag, pipelines: dict, topics: Topics, config: EstimationConfig, use_bag_mount: bool,
+                     progress: bool, imu_frame: str) -> _Replayed:
+    """The bag message by message through the classes: TopicInterleave, OrderedInput, Pipeline."""
     interleave = TopicInterleave()                                   # undo the recorder's timing
     feed = OrderedInput(pipelines.values(), config.reorder_wait)   # stamp order, as the nodes do
-    tracks = {name: EstimateTrack(name) for name in estimators}
+    tracks = {name: EstimateTrack(name) for name in pipelines}
     truth = []
     reader = BagReader(bag, topics, imu_frame=imu_frame)
     error = None
-    needed = {k: v for k, v in (('wheel', topics.joint_states), ('odometry', topics.odometry)) if v}
-    sensor_topics = {'wheels': topics.joint_states, 'imu': topics.imu, 'odometry': topics.odometry}
+    sensor_topics = _sensor_topics(topics)
     bar = None
     last_stamp: dict = {}
     out_of_order: dict = {}
@@ -185,7 +279,7 @@ def run_replay(bag: str | Path, estimators: Sequence[str], topics: Topics = Topi
             if kind == 'truth':
                 truth.append((reading.stamp, reading.pose.x, reading.pose.y, reading.pose.theta))
                 continue
-            if kind == 'mount' and not (mount is None and mount_from_bag):
+            if kind == 'mount' and not use_bag_mount:
                 continue
             if kind in SENSOR_STREAMS:
                 if reading.stamp < last_stamp.get(kind, -math.inf):
@@ -194,16 +288,7 @@ def run_replay(bag: str | Path, estimators: Sequence[str], topics: Topics = Topi
                 feed_ready(interleave.push(kind, reading.stamp, reading))
             else:                         # a command, held by its arrival, or the IMU's mount
                 feed_ready(interleave.keep_place(kind, reading, item.bag_time))
-        if out_of_order:
-            kinds = ', '.join(f'{n} {k}' for k, n in sorted(out_of_order.items()))
-            error = (f'{bag}: messages out of order by their stamps ({kinds}); '
-                     f'the stamp ordering dropped them or the estimators rejected them '
-                     f'(counted in metrics.json)')
-        if reader.message_count == 0 and not reader.available:
-            error = f'{bag}: the bag is empty'
-        elif not any(t in reader.available for t in needed.values()):
-            error = (f'{bag}: none of the needed topics ({", ".join(needed.values())}) is in the bag '
-                     f'(it has: {", ".join(sorted(reader.available)) or "nothing"})')
+        error = _reading_error(bag, reader.available, reader.message_count, topics, out_of_order)
     except BagError as exc:
         error = str(exc)
     finally:
@@ -212,20 +297,9 @@ def run_replay(bag: str | Path, estimators: Sequence[str], topics: Topics = Topi
             tracks[name].add(e)
         if bar is not None:
             bar.close()
-    truth_a = np.array(truth, dtype=float).reshape(-1, 4)
-    metrics = {}
-    for name, track in tracks.items():
-        a = track.array()
-        # the ordering's drops were fed to no estimator; counted under the nodes' key
-        m = {'estimates': int(len(a)), 'rejected': {**pipelines[name].rejections, **feed.rejections}}
-        if len(truth_a) >= 2 and len(a):
-            m.update(estimation_metrics(a[:, 0], a[:, 1:4], truth_a[:, 0], truth_a[:, 1:4]).as_dict())
-        if len(a):
-            m['final_pose'] = {'x': float(a[-1, 1]), 'y': float(a[-1, 2]), 'theta': float(a[-1, 3])}
-        metrics[name] = m
-    if reader.rejected:
-        metrics['bag_rejected'] = dict(reader.rejected)
-    return ReplayResult(tracks, truth_a, metrics, error)
+    # the ordering's drops were fed to no estimator; counted under the nodes' key
+    rejections = {name: {**p.rejections, **feed.rejections} for name, p in pipelines.items()}
+    return _Replayed(tracks, rejections, np.array(truth, dtype=float).reshape(-1, 4), error, dict(reader.rejected))
 
 
 def _progress_bar(total: int):

@@ -107,7 +107,7 @@ def run(args) -> int:
     estimators = list(ESTIMATORS) if args.estimator == 'all' else [args.estimator]
     result = run_replay(args.bag, estimators, topics, geometry, config, mount,
                         progress=not args.no_progress, imu_frame=args.imu_frame)
-    wrote_any = any(t.rows for t in result.tracks.values())
+    wrote_any = any(len(t.rows) for t in result.tracks.values())
     if wrote_any or result.error is None:
         write_outputs(result, out)
     if result.error:

@@ -15,7 +15,7 @@ import numpy as np
 from numba import njit
 
 from diffbot.estimation.ekf_math import mat
-from diffbot.kinematics import RobotGeometry, arc_step, arc_step_jacobians, wheel_to_arc_matrix
+from diffbot.kinematics import RobotGeometry, arc_step, arc_step_jacobians, matrix, wheel_to_arc_matrix
 from diffbot.types import BodyTwist, Estimate, Pose2D, WheelMotion, YawReading
 
 
@@ -48,8 +48,8 @@ def wheel_arc(d_right, d_left, M, right_variance_per_metre, left_variance_per_me
     holds each wheel's ground-distance variance: its variance per metre times the distance rolled."""
     ds = M[0, 0] * d_right + M[0, 1] * d_left
     dtheta = M[1, 0] * d_right + M[1, 1] * d_left
-    wheel_var = np.diag(np.array([right_variance_per_metre * abs(d_right),
-                                  left_variance_per_metre * abs(d_left)]))
+    wheel_var = matrix(2, 2, (right_variance_per_metre * abs(d_right), 0.0,
+                              0.0, left_variance_per_metre * abs(d_left)))
     return ds, dtheta, mat(mat(M, wheel_var), M.T)
 
 

@@ -93,7 +93,8 @@ class Ekf:
     measurement's stamp first; ``set_command`` sets the input from then on.
 
     Attributes: x (n,), P (n, n), t (s, the time x and P refer to, None before the first input),
-    rejected (Counter of rejected measurements by ``source/reason``), resets (clock jumps).
+    rejected (Counter of rejected measurements by ``source/reason``), resets (clock jumps),
+    model (the values of ekf_math.MODEL_PARAMETERS).
     """
 
     name = 'ekf'
@@ -106,7 +107,7 @@ class Ekf:
         self.n = 6 if config.use_gyro_bias else 5
         ekf_math.prepare(self.n)
         self.turn_track_width = geometry.track_width * config.track_width_multiplier   # m, W_eff
-        self._model = np.array([self.turn_track_width, config.command_time_constant,        # MODEL_PARAMETERS
+        self.model = np.array([self.turn_track_width, config.command_time_constant,        # MODEL_PARAMETERS
                                 config.wheel_slip_variance_per_metre, config.wheel_speed_noise, config.bias_random_walk])
         self._observations: dict = {}
         self.rejected: Counter = Counter()
@@ -144,7 +145,7 @@ class Ekf:
             self.t = t
             return
         if t > self.t:
-            ekf_math.predict(self.x, self.P, t - self.t, self.config.max_prediction_step, self._command, self._model)
+            ekf_math.predict(self.x, self.P, t - self.t, self.config.max_prediction_step, self._command, self.model)
             self.t = t
 
     def transition(self, x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -155,7 +156,7 @@ class Ekf:
         constant when no command is known. Q: slip noise on each wheel's distance, mapped onto the
         pose; random walks of the wheel speeds and the gyro bias. (ekf_math.transition.)
         """
-        return ekf_math.transition(np.asarray(x, dtype=float), float(dt), self._command, self._model)
+        return ekf_math.transition(np.asarray(x, dtype=float), float(dt), self._command, self.model)
 
     # ----------------------------------------------------------------- the measurement door
     def observation_row(self, quantity: str) -> np.ndarray:
@@ -180,7 +181,7 @@ class Ekf:
             raise ValueError(f'unknown quantity {quantity!r}')
         return h
 
-    def _observation(self, quantities: tuple) -> tuple[np.ndarray, np.ndarray]:
+    def observation(self, quantities: tuple) -> tuple[np.ndarray, np.ndarray]:
         """H (m, n) and the mask of the angular quantities, for a tuple of quantities; built once
         per tuple (every quantity is linear in the state, so H is constant)."""
         obs = self._observations.get(quantities)
@@ -200,7 +201,7 @@ class Ekf:
             return False
         if 'yaw' in m.quantities and not self.yaw_initialised:
             self._initialise_yaw(m)
-        H, angular = self._observation(m.quantities)
+        H, angular = self.observation(m.quantities)
         outcome = ekf_math.fuse(self.x, self.P, H, m.z, m.R, angular, self.config.gate_sigma)
         if outcome != ekf_math.FUSED:
             self.rejected[f'{m.source}/{_REJECTION[outcome]}'] += 1

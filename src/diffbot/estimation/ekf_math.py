@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
-from diffbot.kinematics import dsinc, sinc, wrap_angle_float
+from diffbot.kinematics import dsinc, matrix, sinc, wrap_angle_float
 
 X, Y, TH, VR, VL, BG = range(6)
 
@@ -79,10 +79,11 @@ def transition(x, dt, command, model):
     c, s = math.cos(heading), math.sin(heading)
     # G = d(x', y', theta')/d(ds, dtheta), then times M = d(ds, dtheta)/d(d_r, d_l)
     dchord_ddth = 0.5 * ds * _dsinc(half)
-    G = np.array([[_sinc(half) * c, dchord_ddth * c - 0.5 * chord * s],
-                  [_sinc(half) * s, dchord_ddth * s + 0.5 * chord * c],
-                  [0.0, 1.0]])
-    M = np.array([[0.5, 0.5], [1.0 / W, -1.0 / W]])
+    G = matrix(3, 2, (_sinc(half) * c, dchord_ddth * c - 0.5 * chord * s,
+                      _sinc(half) * s, dchord_ddth * s + 0.5 * chord * c,
+                      0.0, 1.0))
+    M = matrix(2, 2, (0.5, 0.5,
+                      1.0 / W, -1.0 / W))
     GM = mat(G, M)                                         # d(pose)/d(d_r, d_l), 3 x 2
 
     x_new = x.copy()
@@ -100,7 +101,8 @@ def transition(x, dt, command, model):
         F[VR, VR] = F[VL, VL] = a
 
     Q = np.zeros((n, n))
-    slip = np.array([[slip_per_metre * abs(d_r), 0.0], [0.0, slip_per_metre * abs(d_l)]])
+    slip = matrix(2, 2, (slip_per_metre * abs(d_r), 0.0,
+                         0.0, slip_per_metre * abs(d_l)))
     Q[:3, :3] = mat(mat(GM, slip), GM.T)
     Q[VR, VR] = Q[VL, VL] = speed_noise * dt
     if n == 6:
@@ -133,7 +135,8 @@ def _inverse(S):
         det = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
         if det == 0.0:
             return False, S
-        return True, np.array([[S[1, 1], -S[0, 1]], [-S[1, 0], S[0, 0]]]) / det
+        return True, matrix(2, 2, (S[1, 1] / det, -S[0, 1] / det,
+                                   -S[1, 0] / det, S[0, 0] / det))
     try:
         return True, np.linalg.inv(S)
     except Exception:       # numba raises LinAlgError for a singular matrix

@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba.extending import register_jitable
 from scipy.spatial.transform import Rotation
 
 from diffbot.types import ImuSample, YawReading
@@ -44,7 +45,7 @@ class ImuMount:
         self.config = mount
         self.rotation = Rotation.from_euler('ZYX', [mount.yaw, mount.pitch, mount.roll])
         self._R = self.rotation.as_matrix()      # base_link <- imu_link
-        self._z_row = tuple(self._R[2].tolist())  # base z component of an imu-frame vector
+        self.z_row = tuple(self._R[2].tolist())   # base_link z component of an imu_link vector
         self._x_axis = tuple(self._R[0].tolist())  # base_link's x axis in imu_link
 
     @classmethod
@@ -61,9 +62,8 @@ class ImuMount:
         sample gives none (covariance missing, all zero, or marked unknown with -1).
         """
         wx, wy, wz = np.asarray(sample.angular_velocity, dtype=float).tolist()
-        rx, ry, rz = self._z_row
-        yaw_rate = rx * wx + ry * wy + rz * wz
-        rate_var = _rotated_variance(sample.angular_velocity_cov, self._z_row)
+        yaw_rate = base_yaw_rate(self.z_row, wx, wy, wz)
+        rate_var = _rotated_variance(sample.angular_velocity_cov, self.z_row)
         yaw = yaw_var = math.nan
         if sample.orientation is not None:
             yaw = self._heading(np.asarray(sample.orientation, dtype=float).tolist())
@@ -89,14 +89,33 @@ class ImuMount:
         return math.atan2(world_y, world_x)
 
 
+@register_jitable
+def base_yaw_rate(z_row, wx: float, wy: float, wz: float) -> float:
+    """rad/s about base_link's z of an angular velocity (wx, wy, wz) in imu_link, rad/s; z_row:
+    the mount's ``z_row``."""
+    return z_row[0] * wx + z_row[1] * wy + z_row[2] * wz
+
+
 def _rotated_variance(cov, row) -> float:
     """Variance of row @ e for a 3x3 covariance of e; NaN when cov is missing or not usable."""
     if cov is None:
         return math.nan
     c = np.asarray(cov, dtype=float).ravel().tolist()
-    if len(c) != 9 or not all(map(math.isfinite, c)) or c[0] < 0:
+    if len(c) != 9:
         return math.nan
-    r0, r1, r2 = row
+    return rotated_variance(c, row)
+
+
+@register_jitable
+def rotated_variance(c, row) -> float:
+    """Variance of row @ e (row: 3 numbers) for the covariance of e given row by row (c: 9
+    numbers); NaN when an entry is not finite, c[0] is negative or the result is not positive."""
+    for value in c:
+        if not math.isfinite(value):
+            return math.nan
+    if c[0] < 0:
+        return math.nan
+    r0, r1, r2 = row[0], row[1], row[2]
     var = (r0 * (r0 * c[0] + r1 * c[1] + r2 * c[2]) + r1 * (r0 * c[3] + r1 * c[4] + r2 * c[5])
            + r2 * (r0 * c[6] + r1 * c[7] + r2 * c[8]))
     return var if var > 0 else math.nan

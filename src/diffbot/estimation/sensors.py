@@ -10,6 +10,7 @@ from dataclasses import dataclass, replace
 from typing import Optional
 
 import numpy as np
+from numba.extending import register_jitable
 
 from diffbot.estimation.measurement import Measurement
 from diffbot.kinematics import RobotGeometry, body_from_wheels
@@ -105,6 +106,18 @@ def _selection(name: str, settings: SensorSettings) -> Optional[_Selection]:
                       settings.use_message_covariance)
 
 
+@register_jitable
+def encoder_variances(v_right: float, v_left: float, dt: float, turn_track_width: float,
+                      metres_per_count: float, turn_slip_fraction: float, floor) -> tuple:
+    """Variances of (v_right, v_left, v, omega) measured by encoders over dt s: the quantisation
+    of a speed made from two readings plus a turn's scrub, per wheel, over the floor (4 values).
+    Speeds m/s, widths and counts m; variances (m/s)^2 and (rad/s)^2."""
+    wheel = (metres_per_count / dt) ** 2 / 6.0                      # per wheel, m^2/s^2
+    scrub = (turn_slip_fraction * 0.5 * (v_right - v_left)) ** 2      # per wheel
+    return (wheel + scrub + floor[0], wheel + scrub + floor[1], wheel / 2 + floor[2],
+            2 * (wheel + scrub) / turn_track_width ** 2 + floor[3])
+
+
 class SensorModels:
     """Turns core readings into EKF measurements according to a SensorsConfig."""
 
@@ -116,12 +129,18 @@ class SensorModels:
         self._still_readings = 0
         # encoders: their variances are computed per reading (the configured ones are a floor)
         self._encoders = _selection('encoders', replace(config.encoders, use_message_covariance=True))
-        self._encoder_floor = tuple(config.encoders.variance) + (1e-3,) * (4 - len(config.encoders.variance))
+        self.encoder_floor = tuple(config.encoders.variance) + (1e-3,) * (4 - len(config.encoders.variance))
         self._standstill = _selection('encoders', SensorSettings(('v_right', 'v_left'), (config.standstill_variance,) * 2,
                                                                  use_message_covariance=False))
         self._gyro = _selection('gyro', config.gyro)
         self._imu_orientation = _selection('imu_orientation', config.imu_orientation)
         self._odometry = _selection('odometry', config.odometry)
+
+    def selections(self) -> dict:
+        """What is fused of each sensor (None where nothing is): 'encoders', 'standstill' (the
+        zero-velocity update), 'gyro', 'imu_orientation', 'odometry'."""
+        return {'encoders': self._encoders, 'standstill': self._standstill, 'gyro': self._gyro,
+                'imu_orientation': self._imu_orientation, 'odometry': self._odometry}
 
     def encoders(self, m: WheelMotion) -> Optional[Measurement]:
         """Mean wheel speeds over the interval (paper eq 11 observes the wheel-speed states)."""
@@ -136,11 +155,8 @@ class SensorModels:
             return self._standstill.measurement(m.stamp, values)
         if self._encoders is None:
             return None
-        wheel = (self.geometry.metres_per_count / m.dt) ** 2 / 6.0     # per wheel, m^2/s^2
-        scrub = (c.turn_slip_fraction * 0.5 * (m.v_right - m.v_left)) ** 2    # per wheel
-        floor = self._encoder_floor
-        variances = (wheel + scrub + floor[0], wheel + scrub + floor[1], wheel / 2 + floor[2],
-                     2 * (wheel + scrub) / W ** 2 + floor[3])
+        variances = encoder_variances(m.v_right, m.v_left, m.dt, W, self.geometry.metres_per_count,
+                                      c.turn_slip_fraction, self.encoder_floor)
         return self._encoders.measurement(m.stamp, values, variances)
 
     def gyro(self, r: YawReading) -> Optional[Measurement]:

@@ -1,0 +1,281 @@
+"""The EKF's pipeline over a whole recording at once, compiled with numba (the offline replay).
+
+Per reading, ``Pipeline`` (the door's checks, the wheel tracker), ``FilterFusion`` and
+``SensorModels`` (readings to measurements) and ``Ekf`` (time, late and reset handling) cost
+tens of microseconds of Python, several times the filter's arithmetic. ``run`` does the same
+steps over the tables of a bag in the order the replay feeds it (replay_order.feed_order),
+calling the same compiled arithmetic (ekf_math.predict and ekf_math.fuse) and the same formulas
+(encoder_variances, rotated_variance, the mount's z row), with every number taken from a
+``Pipeline`` built as usual. The classes are the reference: test/test_replay_batch.py holds the
+two to the same estimates and the same rejection counts.
+
+It takes the configurations the replay meets: the EKF fusing encoders and the gyro, without the
+IMU's absolute yaw (``supports``). A reading the classes would refuse with an exception (a
+measurement that is not finite) stops it: ``run`` then returns None and the replay takes the
+classes' path.
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple, Optional
+
+import numpy as np
+from numba import njit
+
+from diffbot.estimation import ekf_math
+from diffbot.estimation.imu_mount import ImuMount, base_yaw_rate, rotated_variance
+from diffbot.estimation.pipeline import MAX_RATE, MAX_SPEED, FilterFusion, Pipeline
+from diffbot.estimation.ekf import Ekf
+from diffbot.estimation.sensors import encoder_variances
+from diffbot.kinematics import body_from_wheels, wheels_from_body
+from diffbot.replay_order import COMMAND, IMU, MOUNT, WHEELS
+
+#: The rejections counted, by the classes' keys (their order is the counts array's).
+REASONS = ('wheels/stamp', 'wheels/non_finite', 'imu/stamp', 'imu/non_finite', 'imu/out_of_range',
+           'clock/jumped_back', 'wheels/jump_or_stamp', 'command/non_finite', 'command/out_of_range',
+           'encoders/late', 'encoders/singular', 'encoders/gate', 'encoders/numeric',
+           'gyro/late', 'gyro/singular', 'gyro/gate', 'gyro/numeric')
+(WHEELS_STAMP, WHEELS_NON_FINITE, IMU_STAMP, IMU_NON_FINITE, IMU_OUT_OF_RANGE, CLOCK_JUMPED_BACK,
+ WHEELS_JUMP, COMMAND_NON_FINITE, COMMAND_OUT_OF_RANGE, ENCODERS_LATE, GYRO_LATE) = (
+    0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 13)
+N_REASONS = len(REASONS)
+# a source's late count, then its ekf_math outcomes SINGULAR, GATED, NUMERIC (1, 2, 3) after it
+assert (ekf_math.SINGULAR, ekf_math.GATED, ekf_math.NUMERIC) == (1, 2, 3)
+
+#: Columns of the estimates ``run`` returns (replay.EstimateTrack's).
+ESTIMATE_COLUMNS = ('t', 'x', 'y', 'theta', 'var_x', 'var_y', 'var_theta')
+
+
+class Setup(NamedTuple):
+    """Everything the kernel reads, taken from a Pipeline (units as there)."""
+    x0: np.ndarray                 # (n,) the filter's initial state
+    P0: np.ndarray                 # (n, n) its initial covariance
+    model: np.ndarray              # ekf_math.MODEL_PARAMETERS
+    max_prediction_step: float
+    gate_sigma: float
+    reorder_tolerance: float
+    filter_clock_jump_back: float
+    use_commands: bool
+    door_clock_jump_back: float    # the Pipeline's
+    track_width: float             # m, geometric: commands to wheel speeds
+    wheel_radius: float
+    max_wheel_speed: float
+    max_consecutive_rejections: int
+    metres_per_count: float
+    turn_track_width: float        # m, the sensor models'
+    turn_slip_fraction: float
+    encoder_floor: np.ndarray      # (4,)
+    standstill_readings: int
+    standstill_variance: float
+    encoders_fused: bool
+    encoder_positions: np.ndarray  # int, among (v_right, v_left, v, omega)
+    encoder_fallback: np.ndarray
+    H_encoders: np.ndarray
+    H_standstill: np.ndarray
+    gyro_fused: bool
+    gyro_use_message_covariance: bool
+    gyro_fallback: float
+    H_gyro: np.ndarray
+    z_row: np.ndarray              # (3,) the configured mount's
+
+
+def supports(pipeline: Pipeline) -> bool:
+    """Whether ``run`` computes what this pipeline would: the EKF, without absolute yaw."""
+    estimator = pipeline.estimator
+    return (isinstance(estimator, FilterFusion) and isinstance(estimator.filter, Ekf)
+            and estimator.sensors.selections()['imu_orientation'] is None)
+
+
+def setup(pipeline: Pipeline) -> Setup:
+    """The kernel's numbers, from a freshly made Pipeline for which ``supports`` holds."""
+    ekf, sensors, geometry = pipeline.estimator.filter, pipeline.estimator.sensors, pipeline.geometry
+    c = ekf.config
+    selections = sensors.selections()
+    enc, still, gyro = selections['encoders'], selections['standstill'], selections['gyro']
+    none = np.zeros((0, ekf.n))
+    return Setup(
+        ekf.x.copy(), ekf.P.copy(), ekf.model, c.max_prediction_step, c.gate_sigma, c.reorder_tolerance,
+        c.clock_jump_back, c.use_commands, pipeline.clock_jump_back, geometry.track_width,
+        geometry.wheel_radius, geometry.max_wheel_speed, pipeline.tracker.max_consecutive_rejections,
+        geometry.metres_per_count, sensors.turn_track_width, sensors.config.turn_slip_fraction,
+        np.array(sensors.encoder_floor, dtype=float), sensors.config.standstill_readings,
+        sensors.config.standstill_variance, enc is not None,
+        np.array(enc.positions if enc else (), dtype=np.int64), np.array(enc.fallback if enc else (), dtype=float),
+        ekf.observation(enc.quantities)[0] if enc else none, ekf.observation(still.quantities)[0],
+        gyro is not None, bool(gyro and gyro.use_message_covariance), gyro.fallback[0] if gyro else 1.0,
+        ekf.observation(gyro.quantities)[0] if gyro else none, np.array(pipeline.mount.z_row))
+
+
+def run(pipeline: Pipeline, order: np.ndarray, code: np.ndarray, row: np.ndarray, tables: dict,
+        mounts: Optional[np.ndarray] = None) -> Optional[tuple[np.ndarray, dict]]:
+    """The estimates (rows of ESTIMATE_COLUMNS) and the rejections (by REASONS key, the nonzero
+    ones) of feeding the items ``order`` (indices into code and row, bag_columns.BagColumns's)
+    to ``pipeline``; None where a reading would make the classes raise. mounts: (k, 3) z rows
+    of the mount table's rows (ImuMount.z_row)."""
+    mounts = np.zeros((0, 3)) if mounts is None else mounts
+    estimates, n_estimates, counts, stopped = _run(
+        order, code, row, tables['wheels'], tables['imu'], tables['cmd_vel'], mounts, setup(pipeline))
+    if stopped:
+        return None
+    return estimates[:n_estimates], {k: int(n) for k, n in zip(REASONS, counts.tolist()) if n}
+
+
+def mount_rows(quaternions: np.ndarray) -> np.ndarray:
+    """(k, 3): the z row of each mount (x, y, z, w), as the replay applies them."""
+    return np.array([ImuMount.from_quaternion(q).z_row for q in quaternions.tolist()], dtype=float).reshape(-1, 3)
+
+
+@njit(cache=True)
+def _measure(values, variances, positions, fallback):
+    """_Selection.measurement: the fused quantities of ``values`` and their variances (the
+    computed one where finite and positive, else the fallback); (z, R, valid) where valid is the
+    Measurement's own check (finite, R positive definite)."""
+    m = positions.size
+    z = np.empty(m)
+    R = np.zeros((m, m))
+    valid = True
+    for k in range(m):
+        var = variances[positions[k]]
+        z[k] = values[positions[k]]
+        R[k, k] = var if math.isfinite(var) and var > 0 else fallback[k]
+        valid = valid and math.isfinite(z[k]) and math.isfinite(R[k, k]) and R[k, k] > 0.0
+    if m == 2:
+        valid = valid and R[0, 0] * R[1, 1] > 0.0
+    return z, R, valid
+
+
+@njit(cache=True)
+def _run(order, code, row, wheels, imu, commands, mounts, s):
+    n_state = s.x0.size
+    x, P = s.x0.copy(), s.P0.copy()
+    has_t, t = False, 0.0                              # Ekf.t (None: has_t False)
+    command = np.full(2, math.nan)
+    z_row = s.z_row.copy()
+    has_last, last_stamp = False, 0.0                  # Pipeline._last_stamp
+    has_ref, ref_stamp, ref_left, ref_right = False, 0.0, 0.0, 0.0   # WheelMotionTracker._ref
+    consecutive = 0
+    still = 0                                          # SensorModels._still_readings
+    counts = np.zeros(N_REASONS, np.int64)
+    estimates = np.empty((order.size, 7))
+    n_estimates = 0
+    gyro_position = np.zeros(1, np.int64)
+    gyro_fallback = np.array([s.gyro_fallback])
+    still_positions = np.array([0, 1])
+    still_fallback = np.array([s.standstill_variance, s.standstill_variance])
+    no_angles = np.zeros(4, np.bool_)
+    for j in order:
+        kind, r = code[j], row[j]
+        if kind == MOUNT:
+            z_row[:] = mounts[r]
+            continue
+        if kind == COMMAND:                            # Pipeline.command, Ekf.set_command
+            v, omega = commands[r, 1], commands[r, 2]
+            if not (math.isfinite(v) and math.isfinite(omega)):
+                counts[COMMAND_NON_FINITE] += 1
+            elif abs(v) > MAX_SPEED or abs(omega) > MAX_RATE:
+                counts[COMMAND_OUT_OF_RANGE] += 1
+            elif s.use_commands:
+                command[0], command[1] = wheels_from_body(v, omega, s.track_width)
+            continue
+        if kind != WHEELS and kind != IMU:
+            continue
+        # Pipeline._admit
+        table = wheels if kind == WHEELS else imu
+        stamp = table[r, 0]
+        first = WHEELS_STAMP if kind == WHEELS else IMU_STAMP
+        if not (math.isfinite(stamp) and stamp > 0.0):
+            counts[first] += 1
+            continue
+        values = table[r, 1:3] if kind == WHEELS else table[r, 1:4]
+        if not np.all(np.isfinite(values)):
+            counts[first + 1] += 1
+            continue
+        if kind == IMU and np.max(np.abs(values)) > MAX_RATE:
+            counts[IMU_OUT_OF_RANGE] += 1
+            continue
+        if has_last and stamp < last_stamp - s.door_clock_jump_back:
+            counts[CLOCK_JUMPED_BACK] += 1
+            x[:], P[:, :] = s.x0, s.P0                 # Ekf.reset(None)
+            has_t = False
+            command[:] = math.nan
+            has_ref, consecutive = False, 0            # WheelMotionTracker.reset
+            has_last = False
+        last_stamp = stamp if not has_last else max(last_stamp, stamp)
+        has_last = True
+
+        if kind == WHEELS:                             # WheelMotionTracker.update
+            left, right = values[0], values[1]
+            if not has_ref:
+                has_ref, ref_stamp, ref_left, ref_right = True, stamp, left, right
+                continue
+            dt = stamp - ref_stamp
+            if dt <= 0.0:
+                counts[WHEELS_JUMP] += 1
+                continue
+            d_left, d_right = (left - ref_left) * s.wheel_radius, (right - ref_right) * s.wheel_radius
+            if max(abs(d_left), abs(d_right)) > s.max_wheel_speed * dt:
+                counts[WHEELS_JUMP] += 1
+                consecutive += 1
+                if consecutive >= s.max_consecutive_rejections:
+                    ref_stamp, ref_left, ref_right = stamp, left, right
+                    consecutive = 0
+                continue
+            consecutive = 0
+            ref_stamp, ref_left, ref_right = stamp, left, right
+            # SensorModels.encoders
+            half_count = 0.5 * s.metres_per_count
+            still = 0 if abs(d_left) > half_count or abs(d_right) > half_count else still + 1
+            v_r, v_l = d_right / dt, d_left / dt
+            v, omega = body_from_wheels(v_r, v_l, s.turn_track_width)
+            quantities = np.array((v_r, v_l, v, omega))
+            if still >= s.standstill_readings:
+                z, R, valid = _measure(quantities, np.full(4, math.nan), still_positions, still_fallback)
+                H = s.H_standstill
+            elif s.encoders_fused:
+                variances = np.array(encoder_variances(v_r, v_l, dt, s.turn_track_width, s.metres_per_count,
+                                                       s.turn_slip_fraction, s.encoder_floor))
+                z, R, valid = _measure(quantities, variances, s.encoder_positions, s.encoder_fallback)
+                H = s.H_encoders
+            else:
+                continue
+            late = ENCODERS_LATE
+        else:                                          # ImuMount.to_base, SensorModels.gyro
+            if not s.gyro_fused:
+                continue
+            rate = base_yaw_rate(z_row, values[0], values[1], values[2])
+            rate_var = rotated_variance(imu[r, 4:13], z_row) if s.gyro_use_message_covariance else math.nan
+            z, R, valid = _measure(np.full(1, rate), np.full(1, rate_var), gyro_position, gyro_fallback)
+            H = s.H_gyro
+            late = GYRO_LATE
+        if not valid:
+            return estimates, n_estimates, counts, True
+        # Ekf.update: _advance_to, then fuse
+        if not has_t:
+            has_t, t = True, stamp
+        elif t - stamp > s.filter_clock_jump_back:
+            x[:], P[:, :] = s.x0, s.P0                 # Ekf.reset(stamp)
+            t = stamp
+            command[:] = math.nan
+        elif t - stamp > s.reorder_tolerance:
+            counts[late] += 1
+            continue
+        elif stamp > t:
+            ekf_math.predict(x, P, stamp - t, s.max_prediction_step, command, s.model)
+            t = stamp
+        outcome = ekf_math.fuse(x, P, H, z, R, no_angles[:z.size], s.gate_sigma)
+        if outcome != ekf_math.FUSED:
+            counts[late + outcome] += 1
+            continue
+        e = estimates[n_estimates]
+        e[0], e[1], e[2], e[3], e[4], e[5], e[6] = t, x[0], x[1], x[2], P[0, 0], P[1, 1], P[2, 2]
+        n_estimates += 1
+    return estimates, n_estimates, counts, False
+
+
+def compile_all() -> None:
+    """Compile (or load from numba's cache) the kernel (scripts/setup.sh runs it once)."""
+    from diffbot.estimation.pipeline import make_pipeline
+    tables = {'wheels': np.array([[1.0, 0.0, 0.0], [1.01, 0.001, 0.001]]), 'cmd_vel': np.array([[1.0, 0.1, 0.0]]),
+              'imu': np.array([[1.005, 0.0, 0.0, 0.1] + [math.nan] * 9])}
+    code = np.array([WHEELS, IMU, COMMAND, WHEELS, MOUNT])
+    run(make_pipeline('ekf'), np.arange(5), code, np.array([0, 0, 0, 1, 0]), tables, np.array([[0.0, 0.0, 1.0]]))

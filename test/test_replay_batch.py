@@ -1,0 +1,252 @@
+"""The compiled replay (bag_columns, replay_order, estimation.ekf_batch) gives what the classes give.
+
+The classes (TopicInterleave, OrderedInput, Pipeline, Ekf) are the reference: the feeding order
+is held to them item for item on random streams, and whole replays are held to them estimate for
+estimate, bit for bit, with the same rejection counts, on the recorded bags and on a bag made of
+every kind of bad reading.
+"""
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from diffbot.bag_columns import ITEM_KINDS, read_columns
+from diffbot.bagio import BagReader, BagWriter
+from diffbot.estimation import ekf_batch, load_estimation_config, make_pipeline
+from diffbot.estimation.imu_mount import ImuMount
+from diffbot.estimation.ordering import SENSOR_STREAMS, OrderedInput
+from diffbot.estimation.sensors import SensorSettings
+from diffbot.replay import TopicInterleave, run_replay
+from diffbot.replay_order import CODES, feed_order
+from diffbot.types import BodyTwist, ImuSample, WheelAngles
+from synthetic import TOUR, commands, drive, gyro_samples, wheel_angles
+
+ROOT = Path(__file__).resolve().parents[1]
+KINDS = {code: kind for kind, code in CODES.items()}
+
+
+# --------------------------------------------------------------------------- the feeding order
+class _Item:
+    def __init__(self, index, stamp):
+        self.index, self.stamp = index, stamp
+
+
+def reference_order(codes, stamps, expected, lag, max_wait):
+    """What run_replay's classes feed, as item indices, and how many the ordering dropped."""
+    fed = []
+
+    class Recorder:
+        name = 'recorder'
+
+        def wheels(self, item):
+            fed.append(item.index)
+        imu = odometry = command = wheels
+
+    interleave, feed = TopicInterleave(lag), OrderedInput([Recorder()], max_wait)
+
+    def go_on(ready):
+        for kind, item, arrival in ready:
+            if kind == 'mount':
+                fed.append(item.index)
+            else:
+                feed.push(kind, item, arrival=arrival)
+    interleave.expect(k for k, e in zip(SENSOR_STREAMS, expected) if e)
+    for i, (code, stamp) in enumerate(zip(codes, stamps)):
+        kind = KINDS[code]
+        if kind in SENSOR_STREAMS:
+            go_on(interleave.push(kind, stamp, _Item(i, stamp)))
+        else:
+            go_on(interleave.keep_place(kind, _Item(i, stamp), stamp))
+    go_on(interleave.flush())
+    feed.flush()
+    return fed, feed.dropped_old
+
+
+@st.composite
+def streams(draw):
+    """Items of every code with stamps that mostly advance: jitter, ties on a coarse grid, jumps
+    back, topics that fall silent or arrive late, and the two stages' waits drawn too."""
+    n = draw(st.integers(0, 50))
+    codes = draw(st.lists(st.sampled_from(list(CODES.values())), min_size=n, max_size=n))
+    steps = draw(st.lists(st.sampled_from([0.0, 0.004, 0.01, 0.05, 0.3]), min_size=n, max_size=n))
+    jitter = draw(st.lists(st.sampled_from([0.0, 0.0, -0.01, 0.02, -0.2, -3.0, 1.0]), min_size=n, max_size=n))
+    stamps = [round(t + j, 3) for t, j in zip(np.cumsum(steps).tolist(), jitter)]
+    expected = draw(st.lists(st.booleans(), min_size=3, max_size=3))
+    return codes, stamps, expected, draw(st.sampled_from([0.05, 0.5, 2.0])), draw(st.sampled_from([0.01, 0.1, 1.0]))
+
+
+@settings(max_examples=400, deadline=None)
+@given(streams())
+def test_feed_order_is_the_interleave_then_the_stamp_order_item_for_item(stream):
+    codes, stamps, expected, lag, max_wait = stream
+    order, dropped, _ = feed_order(np.array(codes, np.int64), np.array(stamps, float),
+                                   np.array(expected), lag, max_wait)
+    assert (order.tolist(), dropped) == reference_order(codes, stamps, expected, lag, max_wait)
+
+
+# --------------------------------------------------------------------------- whole replays
+def assert_same_replay(bag, estimators=('ekf',), **kwargs):
+    compiled = run_replay(bag, list(estimators), **kwargs)
+    classes = run_replay(bag, list(estimators), compiled=False, **kwargs)
+    assert 'ekf' in compiled.compiled and not classes.compiled
+    for name in estimators:
+        a, b = compiled.tracks[name].array(), classes.tracks[name].array()
+        assert a.shape == b.shape and np.array_equal(a, b), name
+    assert compiled.metrics == classes.metrics
+    assert compiled.error == classes.error
+    assert np.array_equal(compiled.truth, classes.truth)
+    return compiled
+
+
+@pytest.mark.parametrize('bag', sorted((ROOT / 'bags').glob('*.bag')), ids=lambda p: p.stem)
+def test_compiled_replay_equals_the_classes_on_every_recorded_bag(bag):
+    result = assert_same_replay(bag, ('ekf', 'dead_reckoning'))
+    assert result.metrics['ekf']['estimates'] > 1000
+
+
+def _mount_message(bag, roll):
+    from rosbags.typesys import get_types_from_msg
+    if 'tf2_msgs/msg/TFMessage' not in bag.store.types:
+        bag.store.register(get_types_from_msg('geometry_msgs/TransformStamped[] transforms', 'tf2_msgs/msg/TFMessage'))
+    T = bag.store.types
+    tf = T['geometry_msgs/msg/TransformStamped'](
+        header=bag._header(0.0, 'base_link'), child_frame_id='imu_link',
+        transform=T['geometry_msgs/msg/Transform'](
+            translation=T['geometry_msgs/msg/Vector3'](x=0.0, y=0.0, z=0.05),
+            rotation=T['geometry_msgs/msg/Quaternion'](x=math.sin(roll / 2), y=0.0, z=0.0, w=math.cos(roll / 2))))
+    return T['tf2_msgs/msg/TFMessage'](transforms=[tf])
+
+
+@pytest.fixture(scope='module')
+def bad_readings_bag(tmp_path_factory):
+    """The tour with every kind of reading the door, the tracker or the filter turns away: stamps
+    unset, non-finite, out of range, repeated, late and far back (clock jumps); wheel jumps; IMU
+    covariances missing or unusable; bad commands; and the IMU's mount changed mid-bag."""
+    d = drive(TOUR, scrub=1.08)
+    wheels = wheel_angles(d, quantise=True)
+    imu = gyro_samples(d, bias=0.016, noise=0.002)
+    cmds = commands(TOUR)
+    events = []
+    for k, w in enumerate(wheels):
+        if k == 40:
+            w = WheelAngles(0.0, w.left, w.right)
+        elif k == 60:
+            w = WheelAngles(w.stamp, math.nan, w.right)
+        elif k in (80, 81):
+            w = WheelAngles(w.stamp, w.left + 5.0, w.right)            # a jump, twice
+        elif k in (120, 121, 122):
+            w = WheelAngles(w.stamp, w.left + 50.0, w.right)           # a counter reset
+        elif k == 140:
+            w = WheelAngles(wheels[k - 1].stamp, w.left, w.right)      # stamp repeated
+        events.append((w.stamp + 0.002, 'w', w))
+    for k, s in enumerate(imu):
+        stamp, rate, cov = s.stamp, s.angular_velocity.copy(), s.angular_velocity_cov
+        if k == 100:
+            rate[2] = math.nan
+        elif k == 150:
+            rate[2] = 60.0
+        elif k % 97 == 0:
+            cov = None
+        elif k % 89 == 0:
+            cov = -np.eye(3)
+        elif k == 400:
+            stamp = s.stamp - 0.08                                      # late for the filter
+        events.append((s.stamp + 0.002, 'i', ImuSample(stamp, rate, cov)))
+    for k, c in enumerate(cmds):
+        if k == 10:
+            c = BodyTwist(c.stamp, math.nan, 0.0)
+        elif k == 11:
+            c = BodyTwist(c.stamp, 50.0, 0.0)
+        events.append((c.stamp + 0.002, 'c', c))
+    t_back = wheels[len(wheels) // 2].stamp
+    for w in wheels[len(wheels) // 2:len(wheels) // 2 + 30]:           # a clock jump back by 5 s
+        events.append((t_back + 0.5 + (w.stamp - t_back), 'w', WheelAngles(w.stamp - 5.0 + 0.5, w.left, w.right)))
+    events.append((wheels[300].stamp + 0.0021, 'm', math.pi - 0.05))
+    events.sort(key=lambda e: e[0])
+    path = tmp_path_factory.mktemp('bags') / 'bad_readings.bag'
+    with BagWriter(path) as bag:
+        for bag_time, kind, item in events:
+            if kind == 'm':
+                bag.write_message('/tf_static', 'tf2_msgs/msg/TFMessage', bag_time, _mount_message(bag, item))
+            else:
+                {'w': bag.wheels, 'i': bag.imu, 'c': bag.cmd_vel}[kind](bag_time, item)
+    return path
+
+
+def test_compiled_replay_equals_the_classes_on_a_bag_of_bad_readings(bad_readings_bag):
+    result = assert_same_replay(bad_readings_bag, ('ekf', 'ekf_paper'))
+    rejected = result.metrics['ekf']['rejected']
+    # the stamp ordering drops what is older than what it fed (the clock jump, the late IMU
+    # reading): the pipeline never sees a stamp go back in a replay
+    for reason in ('wheels/stamp', 'wheels/non_finite', 'wheels/jump_or_stamp', 'imu/non_finite',
+                   'imu/out_of_range', 'command/non_finite', 'command/out_of_range', 'order/out_of_order'):
+        assert rejected.get(reason, 0) > 0, reason
+
+
+def test_the_kernel_equals_a_pipeline_fed_the_same_items_in_bag_order(bad_readings_bag):
+    """Without the ordering the pipeline meets stamps that go back: late readings, clock jumps."""
+    items = [item for item in BagReader(bad_readings_bag) if item.kind != 'truth']
+    pipeline = make_pipeline('ekf')
+    expected = []
+    for item in items:
+        if item.kind == 'mount':
+            pipeline.mount = ImuMount.from_quaternion(item.reading)
+        elif item.kind == 'cmd_vel':
+            pipeline.command(item.reading)
+        else:
+            e = getattr(pipeline, item.kind)(item.reading)
+            if e is not None:
+                expected.append((e.stamp, e.x, e.y, e.theta, e.pose_cov[0, 0], e.pose_cov[1, 1], e.pose_cov[2, 2]))
+    columns = read_columns(bad_readings_bag)
+    fed = np.flatnonzero(columns.code != ITEM_KINDS.index('truth'))
+    estimates, rejected = ekf_batch.run(make_pipeline('ekf'), fed, columns.code, columns.row, columns.tables,
+                                        ekf_batch.mount_rows(columns.tables['mount']))
+    assert np.array_equal(estimates, np.array(expected))
+    assert rejected == dict(pipeline.rejections)
+    for reason in ('clock/jumped_back', 'gyro/late', 'wheels/jump_or_stamp', 'wheels/stamp'):
+        assert rejected.get(reason, 0) > 0, reason
+
+
+def test_compiled_replay_equals_the_classes_with_a_given_mount_and_without_commands(bad_readings_bag):
+    from diffbot.estimation.imu_mount import MountConfig
+    config = load_estimation_config()
+    config = replace(config, ekf=replace(config.ekf, use_commands=False, use_gyro_bias=False))
+    assert_same_replay(bad_readings_bag, config=config, mount=ImuMount(MountConfig(roll=math.pi)))
+
+
+def test_compiled_replay_equals_the_classes_when_the_encoders_fuse_body_speeds(bad_readings_bag):
+    config = load_estimation_config()
+    sensors = replace(config.sensors, encoders=replace(config.sensors.encoders, fuse=('v', 'omega')),
+                      gyro=SensorSettings(('yaw_rate',), (4e-4,), use_message_covariance=False))
+    assert_same_replay(bad_readings_bag, config=replace(config, sensors=sensors))
+
+
+def test_the_ekf_fusing_absolute_yaw_is_left_to_the_classes():
+    config = load_estimation_config()
+    sensors = replace(config.sensors, imu_orientation=replace(config.sensors.imu_orientation, fuse=('yaw',)))
+    assert not ekf_batch.supports(make_pipeline('ekf', config=replace(config, sensors=sensors)))
+    assert ekf_batch.supports(make_pipeline('ekf', config=config))
+    assert not ekf_batch.supports(make_pipeline('dead_reckoning', config=config))
+
+
+def test_the_kernel_stops_where_a_measurement_would_be_refused():
+    """A gyro variance of 0 makes a Measurement the classes refuse (MeasurementError); the kernel
+    returns None, so that the replay takes the classes' path, which says so."""
+    config = load_estimation_config()
+    sensors = replace(config.sensors, gyro=SensorSettings(('yaw_rate',), (0.0,), use_message_covariance=False))
+    pipeline = make_pipeline('ekf', config=replace(config, sensors=sensors))
+    tables = {'wheels': np.zeros((0, 3)), 'cmd_vel': np.zeros((0, 3)),
+              'imu': np.array([[1.0, 0.0, 0.0, 0.1] + [math.nan] * 9])}
+    code, row = np.array([CODES['imu']]), np.array([0])
+    assert ekf_batch.run(pipeline, np.array([0]), code, row, tables) is None
+
+
+def test_compiled_replay_equals_the_classes_on_a_truncated_bag(bad_readings_bag, tmp_path):
+    """The index is gone: both read the complete records by recovery and say so."""
+    cut = tmp_path / 'cut.bag'
+    cut.write_bytes(bad_readings_bag.read_bytes()[:-5000])
+    result = assert_same_replay(cut, ('ekf', 'dead_reckoning'))
+    assert 'truncated' in result.error and result.metrics['ekf']['estimates'] > 100
