@@ -146,7 +146,6 @@ def _measure(values, variances, positions, fallback):
 
 @njit(cache=True)
 def _run(order, code, row, wheels, imu, commands, mounts, s):
-    n_state = s.x0.size
     x, P = s.x0.copy(), s.P0.copy()
     has_t, t = False, 0.0                              # Ekf.t (None: has_t False)
     command = np.full(2, math.nan)
