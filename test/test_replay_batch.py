@@ -91,7 +91,7 @@ def test_feed_order_is_the_interleave_then_the_stamp_order_item_for_item(stream)
 def assert_same_replay(bag, estimators=('ekf',), **kwargs):
     compiled = run_replay(bag, list(estimators), **kwargs)
     classes = run_replay(bag, list(estimators), compiled=False, **kwargs)
-    assert 'ekf' in compiled.compiled and not classes.compiled
+    assert set(compiled.compiled) == set(estimators) - {'ekf_paper'} and not classes.compiled
     for name in estimators:
         a, b = compiled.tracks[name].array(), classes.tracks[name].array()
         assert a.shape == b.shape and np.array_equal(a, b), name
@@ -186,10 +186,13 @@ def test_compiled_replay_equals_the_classes_on_a_bag_of_bad_readings(bad_reading
         assert rejected.get(reason, 0) > 0, reason
 
 
-def test_the_kernel_equals_a_pipeline_fed_the_same_items_in_bag_order(bad_readings_bag):
+@pytest.mark.parametrize('name, reasons', [
+    ('ekf', ('clock/jumped_back', 'gyro/late', 'wheels/jump_or_stamp', 'wheels/stamp')),
+    ('dead_reckoning', ('clock/jumped_back', 'wheels/jump_or_stamp', 'wheels/stamp', 'imu/out_of_range'))])
+def test_the_kernel_equals_a_pipeline_fed_the_same_items_in_bag_order(bad_readings_bag, name, reasons):
     """Without the ordering the pipeline meets stamps that go back: late readings, clock jumps."""
     items = [item for item in BagReader(bad_readings_bag) if item.kind != 'truth']
-    pipeline = make_pipeline('ekf')
+    pipeline = make_pipeline(name)
     expected = []
     for item in items:
         if item.kind == 'mount':
@@ -202,19 +205,22 @@ def test_the_kernel_equals_a_pipeline_fed_the_same_items_in_bag_order(bad_readin
                 expected.append((e.stamp, e.x, e.y, e.theta, e.pose_cov[0, 0], e.pose_cov[1, 1], e.pose_cov[2, 2]))
     columns = read_columns(bad_readings_bag)
     fed = np.flatnonzero(columns.code != ITEM_KINDS.index('truth'))
-    estimates, rejected = ekf_batch.run(make_pipeline('ekf'), fed, columns.code, columns.row, columns.tables,
+    estimates, rejected = ekf_batch.run(make_pipeline(name), fed, columns.code, columns.row, columns.tables,
                                         ekf_batch.mount_rows(columns.tables['mount']))
     assert np.array_equal(estimates, np.array(expected))
     assert rejected == dict(pipeline.rejections)
-    for reason in ('clock/jumped_back', 'gyro/late', 'wheels/jump_or_stamp', 'wheels/stamp'):
+    for reason in reasons:
         assert rejected.get(reason, 0) > 0, reason
 
 
-def test_compiled_replay_equals_the_classes_with_a_given_mount_and_without_commands(bad_readings_bag):
+def test_compiled_replay_equals_the_classes_with_a_given_mount_and_other_settings(bad_readings_bag):
     from diffbot.estimation.imu_mount import MountConfig
     config = load_estimation_config()
-    config = replace(config, ekf=replace(config.ekf, use_commands=False, use_gyro_bias=False))
-    assert_same_replay(bad_readings_bag, config=config, mount=ImuMount(MountConfig(roll=math.pi)))
+    config = replace(config, ekf=replace(config.ekf, use_commands=False, use_gyro_bias=False),
+                     dead_reckoning=replace(config.dead_reckoning, track_width_multiplier=1.08,
+                                            left_variance_per_metre=3e-4))
+    assert_same_replay(bad_readings_bag, ('ekf', 'dead_reckoning'), config=config,
+                       mount=ImuMount(MountConfig(roll=math.pi)))
 
 
 def test_compiled_replay_equals_the_classes_when_the_encoders_fuse_body_speeds(bad_readings_bag):
@@ -224,12 +230,13 @@ def test_compiled_replay_equals_the_classes_when_the_encoders_fuse_body_speeds(b
     assert_same_replay(bad_readings_bag, config=replace(config, sensors=sensors))
 
 
-def test_the_ekf_fusing_absolute_yaw_is_left_to_the_classes():
+def test_the_paper_filter_and_the_ekf_fusing_absolute_yaw_are_left_to_the_classes():
     config = load_estimation_config()
     sensors = replace(config.sensors, imu_orientation=replace(config.sensors.imu_orientation, fuse=('yaw',)))
     assert not ekf_batch.supports(make_pipeline('ekf', config=replace(config, sensors=sensors)))
     assert ekf_batch.supports(make_pipeline('ekf', config=config))
-    assert not ekf_batch.supports(make_pipeline('dead_reckoning', config=config))
+    assert ekf_batch.supports(make_pipeline('dead_reckoning', config=config))
+    assert not ekf_batch.supports(make_pipeline('ekf_paper', config=config))
 
 
 def test_the_kernel_stops_where_a_measurement_would_be_refused():
@@ -250,3 +257,12 @@ def test_compiled_replay_equals_the_classes_on_a_truncated_bag(bad_readings_bag,
     cut.write_bytes(bad_readings_bag.read_bytes()[:-5000])
     result = assert_same_replay(cut, ('ekf', 'dead_reckoning'))
     assert 'truncated' in result.error and result.metrics['ekf']['estimates'] > 100
+
+
+def test_the_cli_writes_the_same_estimates_without_the_compiled_path(bad_readings_bag, tmp_path):
+    from test_replay import run_cli
+    fast = run_cli(bad_readings_bag, '--out', tmp_path / 'fast', estimator='ekf')
+    slow = run_cli(bad_readings_bag, '--out', tmp_path / 'slow', '--no-compiled', estimator='ekf')
+    assert fast.returncode == slow.returncode and fast.stderr == slow.stderr.replace('slow', 'fast')
+    assert (tmp_path / 'fast' / 'estimates.csv').read_bytes() == (tmp_path / 'slow' / 'estimates.csv').read_bytes()
+    assert (tmp_path / 'fast' / 'metrics.json').read_bytes() == (tmp_path / 'slow' / 'metrics.json').read_bytes()

@@ -56,6 +56,9 @@ def add_parsers(sub) -> None:
     p.add_argument('--config', default=None, metavar='FILE',
                    help='estimation YAML (default config/estimation.yaml)')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    p.add_argument('--no-compiled', action='store_true',
+                   help="replay every estimator through the nodes' classes, reading by reading, instead of "
+                        "the EKF through the compiled path (the same results, several times slower)")
     p.set_defaults(func=run)
 
 
@@ -106,7 +109,7 @@ def run(args) -> int:
         return _error(str(exc))
     estimators = list(ESTIMATORS) if args.estimator == 'all' else [args.estimator]
     result = run_replay(args.bag, estimators, topics, geometry, config, mount,
-                        progress=not args.no_progress, imu_frame=args.imu_frame)
+                        progress=not args.no_progress, imu_frame=args.imu_frame, compiled=not args.no_compiled)
     wrote_any = any(len(t.rows) for t in result.tracks.values())
     if wrote_any or result.error is None:
         write_outputs(result, out)

@@ -83,7 +83,8 @@ class DeadReckoning:
         self.geometry = geometry
         self.config = config
         self.initial_pose = initial_pose
-        self._M = wheel_to_arc_matrix(geometry.track_width * config.track_width_multiplier)
+        self.arc_matrix = wheel_to_arc_matrix(   # (ds, dtheta) from (d_r, d_l)
+            geometry.track_width * config.track_width_multiplier)
         self.rejected: Counter = Counter()
         self.resets = 0
         self.reset()
@@ -104,7 +105,7 @@ class DeadReckoning:
         if self.t is None:
             self.t = m.stamp - m.dt
         c = self.config
-        ds, dth, Q_arc = wheel_arc(m.d_right, m.d_left, self._M, c.right_variance_per_metre,
+        ds, dth, Q_arc = wheel_arc(m.d_right, m.d_left, self.arc_matrix, c.right_variance_per_metre,
                                    c.left_variance_per_metre)
         move(self.pose, self.P, ds, dth, Q_arc)
         self.t = m.stamp

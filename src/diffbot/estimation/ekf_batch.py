@@ -1,18 +1,20 @@
-"""The EKF's pipeline over a whole recording at once, compiled with numba (the offline replay).
+"""The EKF's and dead reckoning's pipelines over a whole recording at once, compiled with numba
+(the offline replay).
 
 Per reading, ``Pipeline`` (the door's checks, the wheel tracker), ``FilterFusion`` and
 ``SensorModels`` (readings to measurements) and ``Ekf`` (time, late and reset handling) cost
 tens of microseconds of Python, several times the filter's arithmetic. ``run`` does the same
 steps over the tables of a bag in the order the replay feeds it (replay_order.feed_order),
-calling the same compiled arithmetic (ekf_math.predict and ekf_math.fuse) and the same formulas
-(encoder_variances, rotated_variance, the mount's z row), with every number taken from a
-``Pipeline`` built as usual. The classes are the reference: test/test_replay_batch.py holds the
-two to the same estimates and the same rejection counts.
+calling the same compiled arithmetic (ekf_math.predict and ekf_math.fuse; dead_reckoning's
+wheel_arc and move) and the same formulas (encoder_variances, rotated_variance, the mount's z
+row), with every number taken from a ``Pipeline`` built as usual. The classes are the
+reference: test/test_replay_batch.py holds the two to the same estimates and the same rejection
+counts.
 
-It takes the configurations the replay meets: the EKF fusing encoders and the gyro, without the
-IMU's absolute yaw (``supports``). A reading the classes would refuse with an exception (a
-measurement that is not finite) stops it: ``run`` then returns None and the replay takes the
-classes' path.
+It takes the configurations the replay meets (``supports``): the EKF fusing encoders and the
+gyro, without the IMU's absolute yaw, and dead reckoning on wheel readings. A reading the
+classes would refuse with an exception (a measurement that is not finite) stops it: ``run`` then
+returns None and the replay takes the classes' path.
 """
 from __future__ import annotations
 
@@ -23,6 +25,7 @@ import numpy as np
 from numba import njit
 
 from diffbot.estimation import ekf_math
+from diffbot.estimation.dead_reckoning import DeadReckoning, move, wheel_arc
 from diffbot.estimation.imu_mount import ImuMount, base_yaw_rate, rotated_variance
 from diffbot.estimation.pipeline import MAX_RATE, MAX_SPEED, FilterFusion, Pipeline
 from diffbot.estimation.ekf import Ekf
@@ -46,9 +49,15 @@ assert (ekf_math.SINGULAR, ekf_math.GATED, ekf_math.NUMERIC) == (1, 2, 3)
 ESTIMATE_COLUMNS = ('t', 'x', 'y', 'theta', 'var_x', 'var_y', 'var_theta')
 
 
+#: Setup.estimator
+EKF, DEAD_RECKONING = 0, 1
+
+
 class Setup(NamedTuple):
-    """Everything the kernel reads, taken from a Pipeline (units as there)."""
-    x0: np.ndarray                 # (n,) the filter's initial state
+    """Everything the kernel reads, taken from a Pipeline (units as there). Dead reckoning's
+    state is its pose; the EKF's fields are unused for it, and its own for the EKF."""
+    estimator: int                 # EKF or DEAD_RECKONING
+    x0: np.ndarray                 # (n,) the initial state
     P0: np.ndarray                 # (n, n) its initial covariance
     model: np.ndarray              # ekf_math.MODEL_PARAMETERS
     max_prediction_step: float
@@ -77,33 +86,66 @@ class Setup(NamedTuple):
     gyro_fallback: float
     H_gyro: np.ndarray
     z_row: np.ndarray              # (3,) the configured mount's
+    arc_matrix: np.ndarray         # dead reckoning's (ds, dtheta) from (d_r, d_l)
+    right_variance_per_metre: float
+    left_variance_per_metre: float
 
 
 def supports(pipeline: Pipeline) -> bool:
-    """Whether ``run`` computes what this pipeline would: the EKF, without absolute yaw."""
+    """Whether ``run`` computes what this pipeline would: the EKF without absolute yaw, or dead
+    reckoning (on wheel readings: the replay's compiled path reads no odometry)."""
     estimator = pipeline.estimator
+    if isinstance(estimator, DeadReckoning):
+        return True
     return (isinstance(estimator, FilterFusion) and isinstance(estimator.filter, Ekf)
             and estimator.sensors.selections()['imu_orientation'] is None)
 
 
 def setup(pipeline: Pipeline) -> Setup:
     """The kernel's numbers, from a freshly made Pipeline for which ``supports`` holds."""
-    ekf, sensors, geometry = pipeline.estimator.filter, pipeline.estimator.sensors, pipeline.geometry
-    c = ekf.config
+    geometry = pipeline.geometry
+    door = dict(door_clock_jump_back=float(pipeline.clock_jump_back), track_width=float(geometry.track_width),
+                wheel_radius=float(geometry.wheel_radius), max_wheel_speed=float(geometry.max_wheel_speed),
+                max_consecutive_rejections=int(pipeline.tracker.max_consecutive_rejections),
+                metres_per_count=float(geometry.metres_per_count), z_row=np.array(pipeline.mount.z_row, dtype=float))
+    if isinstance(pipeline.estimator, DeadReckoning):
+        dr = pipeline.estimator
+        p, c = dr.initial_pose, dr.config
+        return _EKF_UNUSED._replace(
+            estimator=DEAD_RECKONING, x0=np.array([p.x, p.y, p.theta], dtype=float), P0=np.zeros((3, 3)),
+            arc_matrix=np.array(dr.arc_matrix, dtype=float), right_variance_per_metre=float(c.right_variance_per_metre),
+            left_variance_per_metre=float(c.left_variance_per_metre), **door)
+    ekf, sensors = pipeline.estimator.filter, pipeline.estimator.sensors
+    c, sc = ekf.config, sensors.config
     selections = sensors.selections()
     enc, still, gyro = selections['encoders'], selections['standstill'], selections['gyro']
     none = np.zeros((0, ekf.n))
     return Setup(
-        ekf.x.copy(), ekf.P.copy(), ekf.model, c.max_prediction_step, c.gate_sigma, c.reorder_tolerance,
-        c.clock_jump_back, c.use_commands, pipeline.clock_jump_back, geometry.track_width,
-        geometry.wheel_radius, geometry.max_wheel_speed, pipeline.tracker.max_consecutive_rejections,
-        geometry.metres_per_count, sensors.turn_track_width, sensors.config.turn_slip_fraction,
-        np.array(sensors.encoder_floor, dtype=float), sensors.config.standstill_readings,
-        sensors.config.standstill_variance, enc is not None,
-        np.array(enc.positions if enc else (), dtype=np.int64), np.array(enc.fallback if enc else (), dtype=float),
-        ekf.observation(enc.quantities)[0] if enc else none, ekf.observation(still.quantities)[0],
-        gyro is not None, bool(gyro and gyro.use_message_covariance), gyro.fallback[0] if gyro else 1.0,
-        ekf.observation(gyro.quantities)[0] if gyro else none, np.array(pipeline.mount.z_row))
+        estimator=EKF, x0=ekf.x.copy(), P0=ekf.P.copy(), model=np.array(ekf.model, dtype=float),
+        max_prediction_step=float(c.max_prediction_step), gate_sigma=float(c.gate_sigma),
+        reorder_tolerance=float(c.reorder_tolerance), filter_clock_jump_back=float(c.clock_jump_back),
+        use_commands=bool(c.use_commands), turn_track_width=float(sensors.turn_track_width),
+        turn_slip_fraction=float(sc.turn_slip_fraction), encoder_floor=np.array(sensors.encoder_floor, dtype=float),
+        standstill_readings=int(sc.standstill_readings), standstill_variance=float(sc.standstill_variance),
+        encoders_fused=enc is not None, encoder_positions=np.array(enc.positions if enc else (), dtype=np.int64),
+        encoder_fallback=np.array(enc.fallback if enc else (), dtype=float),
+        H_encoders=ekf.observation(enc.quantities)[0] if enc else none,
+        H_standstill=ekf.observation(still.quantities)[0], gyro_fused=gyro is not None,
+        gyro_use_message_covariance=bool(gyro and gyro.use_message_covariance),
+        gyro_fallback=float(gyro.fallback[0]) if gyro else 1.0, H_gyro=ekf.observation(gyro.quantities)[0] if gyro else none,
+        arc_matrix=np.zeros((2, 2)), right_variance_per_metre=0.0, left_variance_per_metre=0.0, **door)
+
+
+#: The EKF's fields for dead reckoning, which reads none of them (the door's are set per pipeline).
+_EKF_UNUSED = Setup(
+    estimator=EKF, x0=np.zeros(0), P0=np.zeros((0, 0)), model=np.zeros(5), max_prediction_step=1.0, gate_sigma=0.0,
+    reorder_tolerance=0.0, filter_clock_jump_back=0.0, use_commands=False, door_clock_jump_back=0.0,
+    track_width=0.0, wheel_radius=0.0, max_wheel_speed=0.0, max_consecutive_rejections=0, metres_per_count=0.0,
+    turn_track_width=1.0, turn_slip_fraction=0.0, encoder_floor=np.zeros(4), standstill_readings=1,
+    standstill_variance=1.0, encoders_fused=False, encoder_positions=np.zeros(0, np.int64),
+    encoder_fallback=np.zeros(0), H_encoders=np.zeros((0, 3)), H_standstill=np.zeros((0, 3)), gyro_fused=False,
+    gyro_use_message_covariance=False, gyro_fallback=1.0, H_gyro=np.zeros((0, 3)), z_row=np.zeros(3),
+    arc_matrix=np.zeros((2, 2)), right_variance_per_metre=0.0, left_variance_per_metre=0.0)
 
 
 def run(pipeline: Pipeline, order: np.ndarray, code: np.ndarray, row: np.ndarray, tables: dict,
@@ -173,7 +215,7 @@ def _run(order, code, row, wheels, imu, commands, mounts, s):
                 counts[COMMAND_NON_FINITE] += 1
             elif abs(v) > MAX_SPEED or abs(omega) > MAX_RATE:
                 counts[COMMAND_OUT_OF_RANGE] += 1
-            elif s.use_commands:
+            elif s.estimator == EKF and s.use_commands:
                 command[0], command[1] = wheels_from_body(v, omega, s.track_width)
             continue
         if kind != WHEELS and kind != IMU:
@@ -221,6 +263,13 @@ def _run(order, code, row, wheels, imu, commands, mounts, s):
                 continue
             consecutive = 0
             ref_stamp, ref_left, ref_right = stamp, left, right
+            if s.estimator == DEAD_RECKONING:          # DeadReckoning.on_wheel_motion
+                ds, dth, Q_arc = wheel_arc(d_right, d_left, s.arc_matrix, s.right_variance_per_metre,
+                                           s.left_variance_per_metre)
+                move(x, P, ds, dth, Q_arc)
+                has_t, t = True, stamp
+                n_estimates = _record(estimates, n_estimates, t, x, P)
+                continue
             # SensorModels.encoders
             half_count = 0.5 * s.metres_per_count
             still = 0 if abs(d_left) > half_count or abs(d_right) > half_count else still + 1
@@ -239,7 +288,7 @@ def _run(order, code, row, wheels, imu, commands, mounts, s):
                 continue
             late = ENCODERS_LATE
         else:                                          # ImuMount.to_base, SensorModels.gyro
-            if not s.gyro_fused:
+            if s.estimator == DEAD_RECKONING or not s.gyro_fused:
                 continue
             rate = base_yaw_rate(z_row, values[0], values[1], values[2])
             rate_var = rotated_variance(imu[r, 4:13], z_row) if s.gyro_use_message_covariance else math.nan
@@ -265,10 +314,16 @@ def _run(order, code, row, wheels, imu, commands, mounts, s):
         if outcome != ekf_math.FUSED:
             counts[late + outcome] += 1
             continue
-        e = estimates[n_estimates]
-        e[0], e[1], e[2], e[3], e[4], e[5], e[6] = t, x[0], x[1], x[2], P[0, 0], P[1, 1], P[2, 2]
-        n_estimates += 1
+        n_estimates = _record(estimates, n_estimates, t, x, P)
     return estimates, n_estimates, counts, False
+
+
+@njit(cache=True)
+def _record(estimates, n_estimates, t, x, P):
+    """Write the estimate (ESTIMATE_COLUMNS) at row n_estimates; returns the next row."""
+    e = estimates[n_estimates]
+    e[0], e[1], e[2], e[3], e[4], e[5], e[6] = t, x[0], x[1], x[2], P[0, 0], P[1, 1], P[2, 2]
+    return n_estimates + 1
 
 
 def compile_all() -> None:
@@ -277,4 +332,5 @@ def compile_all() -> None:
     tables = {'wheels': np.array([[1.0, 0.0, 0.0], [1.01, 0.001, 0.001]]), 'cmd_vel': np.array([[1.0, 0.1, 0.0]]),
               'imu': np.array([[1.005, 0.0, 0.0, 0.1] + [math.nan] * 9])}
     code = np.array([WHEELS, IMU, COMMAND, WHEELS, MOUNT])
-    run(make_pipeline('ekf'), np.arange(5), code, np.array([0, 0, 0, 1, 0]), tables, np.array([[0.0, 0.0, 1.0]]))
+    for name in ('ekf', 'dead_reckoning'):
+        run(make_pipeline(name), np.arange(5), code, np.array([0, 0, 0, 1, 0]), tables, np.array([[0.0, 0.0, 1.0]]))
