@@ -88,10 +88,13 @@ def test_feed_order_is_the_interleave_then_the_stamp_order_item_for_item(stream)
 
 
 # --------------------------------------------------------------------------- whole replays
-def assert_same_replay(bag, estimators=('ekf',), **kwargs):
+def assert_same_replay(bag, estimators=('ekf',), kernel=None, **kwargs):
+    """The compiled replay and the classes' give the same; kernel: the estimators expected to
+    go through the kernel (default: all but the paper's filter)."""
     compiled = run_replay(bag, list(estimators), **kwargs)
     classes = run_replay(bag, list(estimators), compiled=False, **kwargs)
-    assert set(compiled.compiled) == set(estimators) - {'ekf_paper'} and not classes.compiled
+    kernel = set(estimators) - {'ekf_paper'} if kernel is None else set(kernel)
+    assert set(compiled.compiled) == kernel and not classes.compiled
     for name in estimators:
         a, b = compiled.tracks[name].array(), classes.tracks[name].array()
         assert a.shape == b.shape and np.array_equal(a, b), name
@@ -228,6 +231,15 @@ def test_compiled_replay_equals_the_classes_when_the_encoders_fuse_body_speeds(b
     sensors = replace(config.sensors, encoders=replace(config.sensors.encoders, fuse=('v', 'omega')),
                       gyro=SensorSettings(('yaw_rate',), (4e-4,), use_message_covariance=False))
     assert_same_replay(bad_readings_bag, config=replace(config, sensors=sensors))
+
+
+def test_an_ekf_fusing_absolute_yaw_goes_message_by_message_beside_the_compiled_ones():
+    """The IMU table holds no orientation: that EKF is replayed as with --no-compiled, the others
+    from the tables, and the result is the same."""
+    config = load_estimation_config()
+    sensors = replace(config.sensors, imu_orientation=replace(config.sensors.imu_orientation, fuse=('yaw',)))
+    assert_same_replay(ROOT / 'bags' / 'paper.bag', ('ekf', 'dead_reckoning', 'ekf_paper'),
+                       kernel=('dead_reckoning',), config=replace(config, sensors=sensors))
 
 
 def test_the_paper_filter_and_the_ekf_fusing_absolute_yaw_are_left_to_the_classes():

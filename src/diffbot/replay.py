@@ -39,7 +39,7 @@ from diffbot.estimation.imu_mount import ImuMount
 from diffbot.kinematics import RobotGeometry
 from diffbot.metrics import estimation_metrics
 from diffbot.replay_order import feed_order
-from diffbot.types import Estimate
+from diffbot.types import BodyTwist, Estimate, ImuSample, WheelAngles
 
 ESTIMATES_HEADER = ['estimator', 't', 'x', 'y', 'theta', 'var_x', 'var_y', 'var_theta']
 OUTPUT_FILES = ('estimates.csv', 'metrics.json', 'trajectory.png')
@@ -161,18 +161,20 @@ def run_replay(bag: str | Path, estimators: Sequence[str], topics: Topics = Topi
 
     mount: the IMU's mounting rotation; when None, /tf_static's base_link -> ``imu_frame``
     transform is used if the bag has one (and mount_from_bag), otherwise the configured mount.
-    compiled: replay the estimators the compiled path takes (estimation.ekf_batch.supports) that
-    way, the others through the classes; False: everything through the classes. Both give the
-    same estimates and counts (test/test_replay_batch.py).
+    compiled: read the bag into tables and compute its feeding order compiled, then replay each
+    estimator the kernel takes (estimation.ekf_batch.supports) compiled and the others through
+    their classes, fed from the tables; False, or where the tables lack what an estimator needs
+    (another base's odometry, the IMU's orientation): through the classes, message by message.
+    Either way the estimates and counts are the same (test/test_replay_batch.py).
     """
     config = load_estimation_config() if config is None else config
     pipelines = {name: make_pipeline(name, geometry, config, mount=mount) for name in estimators}
     use_bag_mount = mount is None and mount_from_bag
-    fast = [name for name in estimators if compiled and topics.odometry is None and ekf_batch.supports(pipelines[name])]
+    tabled = [name for name in estimators if compiled and topics.odometry is None and _fed_by_tables(pipelines[name])]
     parts = []
-    if fast:
-        parts.append(_replay_compiled(bag, {n: pipelines[n] for n in fast}, topics, config, use_bag_mount, imu_frame))
-    rest = [name for name in estimators if name not in parts[0].tracks] if parts else list(estimators)
+    if tabled:
+        parts.append(_replay_compiled(bag, {n: pipelines[n] for n in tabled}, topics, config, use_bag_mount, imu_frame))
+    rest = [name for name in estimators if name not in tabled]
     if rest:
         parts.append(_replay_streamed(bag, {n: pipelines[n] for n in rest}, topics, config, use_bag_mount,
                                       progress, imu_frame))
@@ -190,8 +192,14 @@ def run_replay(bag: str | Path, estimators: Sequence[str], topics: Topics = Topi
     if bag_view.bag_rejected:
         metrics['bag_rejected'] = dict(bag_view.bag_rejected)
     tracks = {name: next(p.tracks[name] for p in parts if name in p.tracks) for name in estimators}
-    return ReplayResult(tracks, bag_view.truth, metrics, bag_view.error,
-                        tuple(parts[0].tracks) if fast else ())
+    kernel = tuple(name for name in tabled if ekf_batch.supports(pipelines[name]))
+    return ReplayResult(tracks, bag_view.truth, metrics, bag_view.error, kernel)
+
+
+def _fed_by_tables(pipeline) -> bool:
+    """Whether bag_columns' tables hold what the pipeline reads (its IMU table has no orientation)."""
+    selections = getattr(pipeline.estimator, 'sensors', None)
+    return selections is None or selections.selections()['imu_orientation'] is None
 
 
 def _sensor_topics(topics: Topics) -> dict:
@@ -216,9 +224,9 @@ def _reading_error(bag, available: dict, message_count: int, topics: Topics, out
 
 def _replay_compiled(bag, pipelines: dict, topics: Topics, config: EstimationConfig, use_bag_mount: bool,
                      imu_frame: str) -> _Replayed:
-    """The bag as tables (bag_columns), its feeding order (replay_order.feed_order), each pipeline
-    over them compiled (estimation.ekf_batch). A pipeline the kernel stops on is left out of the
-    tracks (the classes then replay it)."""
+    """The bag as tables (bag_columns), its feeding order (replay_order.feed_order), and each
+    pipeline fed in that order: compiled (estimation.ekf_batch) where the kernel takes it and does
+    not stop, otherwise through its classes."""
     columns = read_columns(bag, topics, imu_frame=imu_frame)
     code = columns.code
     fed = np.flatnonzero((code != ITEM_KINDS.index('truth')) & (use_bag_mount | (code != ITEM_KINDS.index('mount'))))
@@ -228,10 +236,13 @@ def _replay_compiled(bag, pipelines: dict, topics: Topics, config: EstimationCon
     mounts = ekf_batch.mount_rows(columns.tables['mount'])
     tracks, rejections = {}, {}
     for name, pipeline in pipelines.items():
-        result = ekf_batch.run(pipeline, fed[order], code, columns.row, columns.tables, mounts)
-        if result is not None:
-            tracks[name] = EstimateTrack(name, result[0])
-            rejections[name] = {**result[1], **({OUT_OF_ORDER: int(dropped)} if dropped else {})}
+        result = None
+        if ekf_batch.supports(pipeline):
+            result = ekf_batch.run(pipeline, fed[order], code, columns.row, columns.tables, mounts)
+        if result is None:
+            result = _feed_classes(pipeline, fed[order], columns)
+        tracks[name] = EstimateTrack(name, result[0])
+        rejections[name] = {**result[1], **({OUT_OF_ORDER: int(dropped)} if dropped else {})}
     out_of_order = {}
     for kind in SENSOR_STREAMS:
         s = stamps[code == ITEM_KINDS.index(kind)]
@@ -240,6 +251,32 @@ def _replay_compiled(bag, pipelines: dict, topics: Topics, config: EstimationCon
             out_of_order[kind] = late
     error = columns.error or _reading_error(bag, columns.available, columns.message_count, topics, out_of_order)
     return _Replayed(tracks, rejections, columns.tables['truth'].copy(), error, columns.rejected)
+
+
+def _feed_classes(pipeline, items: np.ndarray, columns) -> tuple[list, dict]:
+    """The estimates and rejections of feeding the tables' ``items`` (in order) to the pipeline's
+    classes, each row made into the core type BagReader would have made (an IMU's orientation
+    aside, which the tables do not hold)."""
+    kinds = [ITEM_KINDS[k] for k in columns.code[items].tolist()]
+    rows = columns.row[items].tolist()
+    tables = {kind: table.tolist() for kind, table in columns.tables.items()}
+    track = EstimateTrack(pipeline.name)
+    for kind, r in zip(kinds, rows):
+        row = tables[kind][r]
+        if kind == 'mount':
+            pipeline.mount = ImuMount.from_quaternion(row)
+            continue
+        if kind == 'cmd_vel':
+            pipeline.command(BodyTwist(*row))
+            continue
+        if kind == 'wheels':
+            e = pipeline.wheels(WheelAngles(*row))
+        else:
+            cov = np.array(row[4:13]).reshape(3, 3)
+            e = pipeline.imu(ImuSample(row[0], np.array(row[1:4]), None if np.isnan(cov).all() else cov))
+        if e is not None:
+            track.add(e)
+    return track.rows, dict(pipeline.rejections)
 
 
 def _replay_streamed(bag, pipelines: dict, topics: Topics, config: EstimationConfig, use_bag_mount: bool,
