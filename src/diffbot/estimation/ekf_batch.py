@@ -169,9 +169,10 @@ def mount_rows(quaternions: np.ndarray) -> np.ndarray:
 
 @njit(cache=True)
 def _measure(values, variances, positions, fallback):
-    """_Selection.measurement: the fused quantities of ``values`` and their variances (the
-    computed one where finite and positive, else the fallback); (z, R, valid) where valid is the
-    Measurement's own check (finite, R positive definite)."""
+    """_Selection.measurement: the fused quantities of ``values`` (a tuple of the offered ones)
+    and their variances (the computed one of ``variances`` where finite and positive, else the
+    fallback); (z, R, valid) where valid is the Measurement's own check (finite, R positive
+    definite)."""
     m = positions.size
     z = np.empty(m)
     R = np.zeros((m, m))
@@ -227,11 +228,12 @@ def _run(order, code, row, wheels, imu, commands, mounts, s):
         if not (math.isfinite(stamp) and stamp > 0.0):
             counts[first] += 1
             continue
-        values = table[r, 1:3] if kind == WHEELS else table[r, 1:4]
-        if not np.all(np.isfinite(values)):
+        a, b = table[r, 1], table[r, 2]                 # wheels: left, right; IMU: wx, wy (and wz)
+        c = table[r, 3] if kind == IMU else 0.0
+        if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
             counts[first + 1] += 1
             continue
-        if kind == IMU and np.max(np.abs(values)) > MAX_RATE:
+        if kind == IMU and max(abs(a), abs(b), abs(c)) > MAX_RATE:
             counts[IMU_OUT_OF_RANGE] += 1
             continue
         if has_last and stamp < last_stamp - s.door_clock_jump_back:
@@ -245,7 +247,7 @@ def _run(order, code, row, wheels, imu, commands, mounts, s):
         has_last = True
 
         if kind == WHEELS:                             # WheelMotionTracker.update
-            left, right = values[0], values[1]
+            left, right = a, b
             if not has_ref:
                 has_ref, ref_stamp, ref_left, ref_right = True, stamp, left, right
                 continue
@@ -275,13 +277,13 @@ def _run(order, code, row, wheels, imu, commands, mounts, s):
             still = 0 if abs(d_left) > half_count or abs(d_right) > half_count else still + 1
             v_r, v_l = d_right / dt, d_left / dt
             v, omega = body_from_wheels(v_r, v_l, s.turn_track_width)
-            quantities = np.array((v_r, v_l, v, omega))
+            quantities = (v_r, v_l, v, omega)
             if still >= s.standstill_readings:
-                z, R, valid = _measure(quantities, np.full(4, math.nan), still_positions, still_fallback)
+                z, R, valid = _measure(quantities, (math.nan, math.nan, math.nan, math.nan), still_positions, still_fallback)
                 H = s.H_standstill
             elif s.encoders_fused:
-                variances = np.array(encoder_variances(v_r, v_l, dt, s.turn_track_width, s.metres_per_count,
-                                                       s.turn_slip_fraction, s.encoder_floor))
+                variances = encoder_variances(v_r, v_l, dt, s.turn_track_width, s.metres_per_count,
+                                              s.turn_slip_fraction, s.encoder_floor)
                 z, R, valid = _measure(quantities, variances, s.encoder_positions, s.encoder_fallback)
                 H = s.H_encoders
             else:
@@ -290,9 +292,9 @@ def _run(order, code, row, wheels, imu, commands, mounts, s):
         else:                                          # ImuMount.to_base, SensorModels.gyro
             if s.estimator == DEAD_RECKONING or not s.gyro_fused:
                 continue
-            rate = base_yaw_rate(z_row, values[0], values[1], values[2])
+            rate = base_yaw_rate(z_row, a, b, c)
             rate_var = rotated_variance(imu[r, 4:13], z_row) if s.gyro_use_message_covariance else math.nan
-            z, R, valid = _measure(np.full(1, rate), np.full(1, rate_var), gyro_position, gyro_fallback)
+            z, R, valid = _measure((rate,), (rate_var,), gyro_position, gyro_fallback)
             H = s.H_gyro
             late = GYRO_LATE
         if not valid:
