@@ -34,3 +34,12 @@ def test_a_cache_folder_the_user_chose_is_kept(tmp_path):
     out = subprocess.run([sys.executable, '-c', 'import os, diffbot; print(os.environ["NUMBA_CACHE_DIR"])'],
                          capture_output=True, text=True, env=env, check=True).stdout.strip()
     assert out == str(tmp_path)
+
+
+def test_editing_a_module_no_compiled_code_comes_from_keeps_the_cache(tmp_path):
+    src = tmp_path / 'src'
+    shutil.copytree(ROOT / 'src' / 'diffbot', src / 'diffbot', ignore=shutil.ignore_patterns('__pycache__'))
+    first = cache_dir(src)
+    with open(src / 'diffbot' / 'bench.py', 'a') as f:
+        f.write('\n# edited\n')
+    assert cache_dir(src) == first

@@ -5,14 +5,34 @@ units follow REP-103: x forward, y left, z up, metres, radians, seconds.
 """
 import hashlib
 import os
+import re
 import shutil
 from pathlib import Path
 
 __version__ = '0.1.0'
 
-#: The folders whose modules numba-compiled code is made from (kernels, the functions they call,
-#: the constants they read).
-_COMPILED_FROM = ('.', 'estimation', 'sim')
+#: The folders whose modules hold numba-compiled code.
+_COMPILED_IN = ('.', 'estimation', 'sim')
+_IMPORT = re.compile(r'^from diffbot\.([\w.]+) import ([\w, ()]+)', re.M)
+
+
+def _compiled_sources(here: Path) -> list:
+    """The modules compiled code is made from: those that use numba, and the diffbot modules
+    they import (the functions and constants the kernels take from them)."""
+    sources = set()
+    for folder in _COMPILED_IN:
+        for path in (here / folder).glob('*.py'):
+            text = path.read_text()
+            if 'numba' not in text:
+                continue
+            sources.add(path)
+            for module, names in _IMPORT.findall(text):
+                base = here.joinpath(*module.split('.'))
+                for candidate in [base.with_suffix('.py'), base / '__init__.py'] + [
+                        base / f'{name.strip("() ")}.py' for name in names.split(',')]:
+                    if candidate.is_file():
+                        sources.add(candidate)
+    return sorted(sources)
 
 
 def _use_numba_cache_by_sources() -> None:
@@ -23,14 +43,13 @@ def _use_numba_cache_by_sources() -> None:
     if 'NUMBA_CACHE_DIR' in os.environ:
         return
     here = Path(__file__).resolve().parent
-    stamp = hashlib.sha1()
-    for folder in _COMPILED_FROM:
-        for path in sorted((here / folder).glob('*.py')):
-            st = path.stat()
-            stamp.update(f'{path.relative_to(here)} {st.st_mtime_ns} {st.st_size}\n'.encode())
-    caches = here / '__pycache__'
     if not os.access(here, os.W_OK):
         return
+    stamp = hashlib.sha1()
+    for path in _compiled_sources(here):
+        st = path.stat()
+        stamp.update(f'{path.relative_to(here)} {st.st_mtime_ns} {st.st_size}\n'.encode())
+    caches = here / '__pycache__'
     folder = caches / f'numba-{stamp.hexdigest()[:16]}'
     for old in caches.glob('numba-*'):
         if old != folder:

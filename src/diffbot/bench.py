@@ -138,7 +138,7 @@ class BenchSize:
     latency_duration: float
 
 
-FULL = BenchSize(runs=15, ekf_steps=400, controller_steps=100, replay_duration=1800.0, replay_runs=2,
+FULL = BenchSize(runs=15, ekf_steps=400, controller_steps=100, replay_duration=1800.0, replay_runs=3,
                  sim_runs=3, sim_duration=None, compare_samples=8, ros_duration=60.0,
                  latency_duration=60.0)
 QUICK = BenchSize(runs=3, ekf_steps=30, controller_steps=5, replay_duration=4.0, replay_runs=1,
@@ -359,6 +359,12 @@ def read_generic(path: Path) -> int:
     return n
 
 
+#: x real time, rosbags' generic read + deserialise of the 30-minute bag as issue 9 measured it on
+#: this kind of machine; its 300x target is this many times that rate. This machine's speed moves
+#: by a third within minutes, so the ratio measured in one run is the steadier judge.
+ISSUE_GENERIC_RATE = 190.0
+
+
 def bench_replay(size: BenchSize, folder: Path) -> tuple[list, list]:
     """Messages per second: reading alone (rosbags' generic path, diffbot's reader) and replay
     through the EKF and through every estimator (the CLI's default), and times real time."""
@@ -373,7 +379,9 @@ def bench_replay(size: BenchSize, folder: Path) -> tuple[list, list]:
     real = {k: Figure('Offline replay', f'{rate[k].name}: times real time', 'x') for k in rate}
     ratios = [Ratio('replay ekf / generic read-only rate', target=0.5),
               Ratio('replay all / generic read-only rate', target=0.5),
-              Ratio('replay ekf: times real time / 300', target=1.0)]
+              Ratio('replay ekf: times real time / 300', target=1.0),
+              Ratio(f'replay ekf / generic read-only rate, against 300x where the generic path reads '
+                    f'{ISSUE_GENERIC_RATE:g}x (the issue\'s measurement)', target=300.0 / ISSUE_GENERIC_RATE)]
     jobs = {'generic': lambda: read_generic(path), 'reader': lambda: sum(1 for _ in BagReader(path)),
             'ekf': lambda: _replayed(run_replay(path, ['ekf'])),
             'all': lambda: _replayed(run_replay(path, ['ekf', 'dead_reckoning', 'ekf_paper']))}
@@ -390,6 +398,7 @@ def bench_replay(size: BenchSize, folder: Path) -> tuple[list, list]:
         ratios[0].samples.append(per_s['ekf'] / per_s['generic'])
         ratios[1].samples.append(per_s['all'] / per_s['generic'])
         ratios[2].samples.append(duration * per_s['ekf'] / messages / 300.0)
+        ratios[3].samples.append(per_s['ekf'] / per_s['generic'])
     return [f for k in rate for f in (rate[k], real[k])], ratios
 
 
