@@ -21,18 +21,20 @@ TOPICS = Topics(odometry='/odom')
 
 
 def generic_items(path):
-    """Every wanted message through rosbags' deserialiser and bagio's decoders, in bag order."""
+    """Every wanted message through rosbags' deserialiser and bagio's decoders, in bag order, and
+    the reader that decoded them, holding rosbags' count of them and the rejections."""
     from rosbags.rosbag1 import Reader
     reader = BagReader(path, TOPICS)
     store = bagio._typestore()
     items = []
     with Reader(path) as bag:
         conns = [c for c in bag.connections if c.topic in WANTED]
+        reader.message_count = sum(c.msgcount for c in conns)
         for c in conns:
             reader._check_type(store, c.topic, c.msgtype, c.msgdef.data, c.msgtype)
         for conn, t_ns, raw in bag.messages(connections=conns):
             items.extend(reader._decode(store, WANTED[conn.topic], conn.topic, conn.msgtype, t_ns * 1e-9, raw))
-    return items, reader.rejected
+    return items, reader
 
 
 def same(a, b) -> bool:
@@ -50,11 +52,12 @@ def same(a, b) -> bool:
 def assert_fast_equals_generic(path):
     reader = BagReader(path, TOPICS)
     fast = list(reader)
-    reference, rejected = generic_items(path)
+    reference, generic = generic_items(path)
     assert len(fast) == len(reference)
+    assert reader.message_count == generic.message_count
     mismatched = [i for i, (a, b) in enumerate(zip(fast, reference)) if not same(a, b)]
     assert not mismatched, (fast[mismatched[0]], reference[mismatched[0]])
-    assert reader.rejected == rejected
+    assert reader.rejected == generic.rejected
     assert_columns_equal_items(path)
     return fast
 
@@ -152,8 +155,7 @@ def test_joint_states_in_the_contract_layout_take_the_batch_path(tmp_path):
     path = tmp_path / 'contract_joints.bag'
     _joint_state_bag(path, ('left_wheel_joint', 'right_wheel_joint'), (0.1, 0.2))
     calls = []
-    from rosbags.rosbag1 import Reader
-    with Reader(path) as bag:
+    with bag_decode.ArrayIndexReader(path) as bag:
         conns = list(bag.connections)
         items = list(bag_decode.read_items(path, bag, conns, {c.id: 'wheels' for c in conns},
                                            lambda *a: calls.append(a) or []))

@@ -24,10 +24,10 @@ from __future__ import annotations
 
 import struct
 from dataclasses import dataclass
-from itertools import chain
 from typing import Callable, Iterator
 
 import numpy as np
+from rosbags.rosbag1.reader import Header, Reader, ReaderError, RecordType, read_uint32
 
 from diffbot.bagio import (LEFT_WHEEL_JOINT, MSG_IMU, MSG_JOINT_STATE, MSG_ODOMETRY, MSG_TWIST,
                            RIGHT_WHEEL_JOINT, BagItem, yaw_from_quaternion)
@@ -392,16 +392,42 @@ DECODERS = {
 
 
 # --------------------------------------------------------------------------- reading a bag
+class ArrayIndexReader(Reader):
+    """rosbags' Reader keeping each chunk's index records as arrays rather than one ``IndexData``
+    object per message, whose making is most of the cost of opening a bag (about 1.5 us a
+    message). ``index_arrays``: conn id -> [(chunk position, (k, 3) uint32 array of stamp sec,
+    stamp nsec, offset in the chunk)]. ``indexes`` stays empty; the connections' msgcount is
+    counted from the arrays."""
+
+    def open(self) -> None:
+        self.index_arrays: dict = {}
+        super().open()
+        counts = {cid: sum(len(a) for _, a in parts) for cid, parts in self.index_arrays.items()}
+        self.connections = [c._replace(msgcount=counts.get(c.id, 0)) for c in self.connections]
+
+    def read_index_data(self, pos: int, indexes) -> None:
+        header = Header.read(self.bio, RecordType.IDXDATA)
+        if header.get_uint32('ver') != 1:
+            raise ReaderError(f'IDXDATA version {header.get_uint32("ver")} is not supported.')
+        conn, count = header.get_uint32('conn'), header.get_uint32('count')
+        size = read_uint32(self.bio)
+        data = self.bio.read(size)
+        if size != 12 * count or len(data) != size:
+            raise ReaderError('index data does not add up')
+        self.index_arrays.setdefault(conn, []).append((pos, np.frombuffer(data, '<u4').reshape(-1, 3)))
+
+
 def _index(reader, connections) -> tuple[np.ndarray, ...]:
     """(time ns, connection position, chunk position, offset) of every wanted message, in the
-    order rosbags' Reader.messages yields them: by time, ties by the order of ``connections``."""
+    order rosbags' Reader.messages yields them: by time, ties by the order of ``connections``,
+    then by chunk and offset (rosbags' order of one connection's index entries)."""
     parts = []
     for rank, conn in enumerate(connections):
-        entries = reader.indexes[conn.id]
-        a = np.fromiter(chain.from_iterable(entries), np.int64, 3 * len(entries)).reshape(-1, 3)
-        parts.append(np.column_stack([a[:, 0], np.full(len(a), rank), a[:, 1], a[:, 2]]))
+        for pos, a in reader.index_arrays.get(conn.id, []):
+            time_ns = a[:, 0].astype(np.int64) * 10 ** 9 + a[:, 1]
+            parts.append(np.column_stack([time_ns, np.full(len(a), rank), np.full(len(a), pos), a[:, 2].astype(np.int64)]))
     table = np.concatenate(parts) if parts else np.zeros((0, 4), np.int64)
-    order = np.lexsort((table[:, 1], table[:, 0]))
+    order = np.lexsort((table[:, 3], table[:, 2], table[:, 1], table[:, 0]))
     return tuple(table[order].T)
 
 

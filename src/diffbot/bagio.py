@@ -163,7 +163,9 @@ class BagReader:
         return self._read(read_blocks)
 
     def _read(self, read) -> Iterator:
-        from rosbags.rosbag1 import Reader, ReaderError
+        from rosbags.rosbag1 import ReaderError
+
+        from diffbot.bag_decode import ArrayIndexReader
 
         if not self.path.exists():
             raise BagError(f'{self.path}: no such file')
@@ -175,7 +177,7 @@ class BagReader:
         expected = {'wheels': MSG_JOINT_STATE, 'imu': MSG_IMU, 'cmd_vel': MSG_TWIST,
                     'truth': MSG_ODOMETRY, 'odometry': MSG_ODOMETRY, 'mount': MSG_TF}
         try:
-            reader = Reader(self.path)
+            reader = ArrayIndexReader(self.path)
             reader.open()
         except (ReaderError, OSError, ValueError, KeyError, AssertionError, EOFError) as exc:
             yield from self._recover(store, wanted, expected, exc)

@@ -10,6 +10,14 @@ reproduces the run's estimates, whatever the recorder's timing (up to ``RECORDER
 as the node itself was not held up for longer than ``reorder_wait`` (it counts what it dropped
 then: 'order/out_of_order' in its diagnostics).
 
+Two ways to do it, with the same result (test/test_replay_batch.py). Message by message through
+the classes (``_replay_streamed``: TopicInterleave, OrderedInput, Pipeline), the reference and
+what ``compiled=False`` runs. Or compiled (``_replay_compiled``, the default): the bag read into
+tables (diffbot.bag_columns), the same feeding order computed over the whole bag at once
+(diffbot.replay_order), and each pipeline fed in that order, by one numba kernel where it takes
+the estimator (diffbot.estimation.ekf_batch: the EKF, dead reckoning), through its classes
+otherwise. docs/performance.md has what each costs.
+
 Writes into the output folder:
   estimates.csv   estimator,t,x,y,theta,var_x,var_y,var_theta (one row per estimate update;
                   t in seconds on the bag's clock, theta unwrapped)
