@@ -268,20 +268,21 @@ def _feed_classes(pipeline, items: np.ndarray, columns) -> tuple[list, dict]:
     kinds = [ITEM_KINDS[k] for k in columns.code[items].tolist()]
     rows = columns.row[items].tolist()
     tables = {kind: table.tolist() for kind, table in columns.tables.items()}
+    imu = columns.tables['imu']
+    rates, covs = imu[:, 1:4], imu[:, 4:13].reshape(-1, 3, 3)      # rows as views, no copies
+    has_cov = (~np.isnan(imu[:, 4:13]).all(axis=1)).tolist()
     track = EstimateTrack(pipeline.name)
     for kind, r in zip(kinds, rows):
-        row = tables[kind][r]
-        if kind == 'mount':
-            pipeline.mount = ImuMount.from_quaternion(row)
+        if kind == 'imu':
+            e = pipeline.imu(ImuSample(tables['imu'][r][0], rates[r], covs[r] if has_cov[r] else None))
+        elif kind == 'wheels':
+            e = pipeline.wheels(WheelAngles(*tables['wheels'][r]))
+        elif kind == 'cmd_vel':
+            pipeline.command(BodyTwist(*tables['cmd_vel'][r]))
             continue
-        if kind == 'cmd_vel':
-            pipeline.command(BodyTwist(*row))
-            continue
-        if kind == 'wheels':
-            e = pipeline.wheels(WheelAngles(*row))
         else:
-            cov = np.array(row[4:13]).reshape(3, 3)
-            e = pipeline.imu(ImuSample(row[0], np.array(row[1:4]), None if np.isnan(cov).all() else cov))
+            pipeline.mount = ImuMount.from_quaternion(tables['mount'][r])
+            continue
         if e is not None:
             track.add(e)
     return track.rows, dict(pipeline.rejections)
