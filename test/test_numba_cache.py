@@ -43,3 +43,31 @@ def test_editing_a_module_no_compiled_code_comes_from_keeps_the_cache(tmp_path):
     with open(src / 'diffbot' / 'bench.py', 'a') as f:
         f.write('\n# edited\n')
     assert cache_dir(src) == first
+
+
+CATKIN_STAND_IN = '''
+from pkgutil import extend_path
+__extended_path = {src!r}.split(';')
+__path__ = extend_path(__path__, __name__)
+__path__.append(__extended_path[0] + '/diffbot')
+with open(__extended_path[0] + '/diffbot/__init__.py') as __fh:
+    exec(__fh.read())
+'''
+
+
+def test_a_catkin_workspace_stand_in_package_uses_the_cache_beside_the_modules_it_imports(tmp_path):
+    """catkin's devel space runs the package's __init__.py from a stand-in package of its own (as
+    its template does), so __file__ is not beside the sources: the cache must be beside the
+    modules that are imported."""
+    src = tmp_path / 'src'
+    shutil.copytree(ROOT / 'src' / 'diffbot', src / 'diffbot', ignore=shutil.ignore_patterns('__pycache__'))
+    devel = tmp_path / 'devel' / 'diffbot'
+    devel.mkdir(parents=True)
+    (devel / '__init__.py').write_text(CATKIN_STAND_IN.format(src=str(src)))
+    env = {k: v for k, v in os.environ.items() if k != 'NUMBA_CACHE_DIR'}
+    env['PYTHONPATH'] = str(tmp_path / 'devel')
+    out = subprocess.run([sys.executable, '-c', 'import os, diffbot, diffbot.kinematics as k; '
+                          'print(os.environ["NUMBA_CACHE_DIR"]); print(k.__file__)'],
+                         capture_output=True, text=True, env=env, check=True).stdout.split()
+    assert 'devel' not in out[0]
+    assert Path(out[0]).parent == Path(out[1]).resolve().parent / '__pycache__'

@@ -42,8 +42,10 @@ def _use_numba_cache_by_sources() -> None:
     the old code after those files changed. A NUMBA_CACHE_DIR set by the user is left alone."""
     if 'NUMBA_CACHE_DIR' in os.environ:
         return
-    here = Path(__file__).resolve().parent
-    if not os.access(here, os.W_OK):
+    # the package's sources: in a catkin workspace this file is run by devel's stand-in package,
+    # whose __path__ leads on to the sources
+    here = next((Path(p).resolve() for p in __path__ if (Path(p) / 'kinematics.py').is_file()), None)
+    if here is None or not os.access(here, os.W_OK):
         return
     stamp = hashlib.sha1()
     for path in _compiled_sources(here):
