@@ -1,5 +1,6 @@
-"""numba's compiled code is cached in a folder named by the modules it is made from, so that a
-change to a called function in another file (numba checks only the caller's file) recompiles."""
+"""numba's cached machine code is dropped when a module compiled code is made from changes, so
+that a change to a called function in another file (numba checks only the caller's file) is
+compiled, not skipped."""
 import os
 import shutil
 import subprocess
@@ -9,65 +10,80 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def cache_dir(src: Path) -> str:
+def copy_package(tmp_path) -> Path:
+    src = tmp_path / 'src'
+    shutil.copytree(ROOT / 'src' / 'diffbot', src / 'diffbot', ignore=shutil.ignore_patterns('__pycache__'))
+    return src
+
+
+def import_diffbot(path: Path, **env_extra) -> None:
     env = {k: v for k, v in os.environ.items() if k != 'NUMBA_CACHE_DIR'}
-    env['PYTHONPATH'] = str(src)
-    return subprocess.run([sys.executable, '-c', 'import os, diffbot; print(os.environ["NUMBA_CACHE_DIR"])'],
-                          capture_output=True, text=True, env=env, check=True).stdout.strip()
+    env.update(PYTHONPATH=str(path), **env_extra)
+    subprocess.run([sys.executable, '-c', 'import diffbot'], env=env, check=True)
 
 
-def test_editing_a_module_compiled_code_calls_into_moves_the_cache_and_drops_the_old(tmp_path):
-    src = tmp_path / 'src'
-    shutil.copytree(ROOT / 'src' / 'diffbot', src / 'diffbot', ignore=shutil.ignore_patterns('__pycache__'))
-    first = cache_dir(src)
-    assert first == cache_dir(src)                       # the same sources, the same folder
-    Path(first).mkdir(parents=True)
-    with open(src / 'diffbot' / 'kinematics.py', 'a') as f:
+def cached_file(src: Path) -> Path:
+    """A stand-in for one of numba's cache files beside a kernel."""
+    f = src / 'diffbot' / 'estimation' / '__pycache__' / 'ekf_math.predict-1.py311.nbi'
+    f.parent.mkdir(parents=True, exist_ok=True)
+    f.write_bytes(b'cached')
+    return f
+
+
+def edit(path: Path) -> None:
+    with open(path, 'a') as f:
         f.write('\n# edited\n')
-    second = cache_dir(src)
-    assert second != first and Path(second).parent == Path(first).parent
-    assert not Path(first).exists()
 
 
-def test_a_cache_folder_the_user_chose_is_kept(tmp_path):
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path), PYTHONPATH=str(ROOT / 'src'))
-    out = subprocess.run([sys.executable, '-c', 'import os, diffbot; print(os.environ["NUMBA_CACHE_DIR"])'],
-                         capture_output=True, text=True, env=env, check=True).stdout.strip()
-    assert out == str(tmp_path)
+def test_editing_a_module_compiled_code_calls_into_drops_the_caches(tmp_path):
+    src = copy_package(tmp_path)
+    import_diffbot(src)
+    cached = cached_file(src)
+    import_diffbot(src)
+    assert cached.exists()                               # the same sources: kept
+    edit(src / 'diffbot' / 'kinematics.py')
+    import_diffbot(src)
+    assert not cached.exists()
 
 
-def test_editing_a_module_no_compiled_code_comes_from_keeps_the_cache(tmp_path):
-    src = tmp_path / 'src'
-    shutil.copytree(ROOT / 'src' / 'diffbot', src / 'diffbot', ignore=shutil.ignore_patterns('__pycache__'))
-    first = cache_dir(src)
-    with open(src / 'diffbot' / 'bench.py', 'a') as f:
-        f.write('\n# edited\n')
-    assert cache_dir(src) == first
+def test_editing_a_module_no_compiled_code_comes_from_keeps_the_caches(tmp_path):
+    src = copy_package(tmp_path)
+    import_diffbot(src)
+    cached = cached_file(src)
+    edit(src / 'diffbot' / 'bench.py')
+    import_diffbot(src)
+    assert cached.exists()
+
+
+def test_caches_the_user_put_elsewhere_are_left_alone(tmp_path):
+    src = copy_package(tmp_path)
+    import_diffbot(src)
+    cached = cached_file(src)
+    edit(src / 'diffbot' / 'kinematics.py')
+    import_diffbot(src, NUMBA_CACHE_DIR=str(tmp_path / 'elsewhere'))
+    assert cached.exists()
 
 
 CATKIN_STAND_IN = '''
 from pkgutil import extend_path
 __extended_path = {src!r}.split(';')
 __path__ = extend_path(__path__, __name__)
-__path__.append(__extended_path[0] + '/diffbot')
+__path__.insert(0, __extended_path[0] + '/diffbot')
 with open(__extended_path[0] + '/diffbot/__init__.py') as __fh:
     exec(__fh.read())
 '''
 
 
-def test_a_catkin_workspace_stand_in_package_uses_the_cache_beside_the_modules_it_imports(tmp_path):
+def test_a_catkin_workspace_stand_in_package_checks_the_caches_of_the_modules_it_imports(tmp_path):
     """catkin's devel space runs the package's __init__.py from a stand-in package of its own (as
-    its template does), so __file__ is not beside the sources: the cache must be beside the
-    modules that are imported."""
-    src = tmp_path / 'src'
-    shutil.copytree(ROOT / 'src' / 'diffbot', src / 'diffbot', ignore=shutil.ignore_patterns('__pycache__'))
+    its template does), so __file__ is not beside the sources."""
+    src = copy_package(tmp_path)
     devel = tmp_path / 'devel' / 'diffbot'
     devel.mkdir(parents=True)
     (devel / '__init__.py').write_text(CATKIN_STAND_IN.format(src=str(src)))
-    env = {k: v for k, v in os.environ.items() if k != 'NUMBA_CACHE_DIR'}
-    env['PYTHONPATH'] = str(tmp_path / 'devel')
-    out = subprocess.run([sys.executable, '-c', 'import os, diffbot, diffbot.kinematics as k; '
-                          'print(os.environ["NUMBA_CACHE_DIR"]); print(k.__file__)'],
-                         capture_output=True, text=True, env=env, check=True).stdout.split()
-    assert 'devel' not in out[0]
-    assert Path(out[0]).parent == Path(out[1]).resolve().parent / '__pycache__'
+    import_diffbot(tmp_path / 'devel')
+    cached = cached_file(src)
+    edit(src / 'diffbot' / 'kinematics.py')
+    import_diffbot(tmp_path / 'devel')
+    assert not cached.exists()
+    assert not (devel / '__pycache__' / 'numba-sources.sha1').exists()

@@ -6,7 +6,6 @@ units follow REP-103: x forward, y left, z up, metres, radians, seconds.
 import hashlib
 import os
 import re
-import shutil
 from pathlib import Path
 
 __version__ = '0.1.0'
@@ -35,15 +34,20 @@ def _compiled_sources(here: Path) -> list:
     return sorted(sources)
 
 
-def _use_numba_cache_by_sources() -> None:
-    """Point numba's cache at a folder named by the state of every module compiled code comes
-    from. numba keys each cached function on its own file alone, so a kernel calling functions of
-    other files (estimation.ekf_batch calls ekf_math, which calls kinematics) would go on running
-    the old code after those files changed. A NUMBA_CACHE_DIR set by the user is left alone."""
+def _drop_stale_numba_caches() -> None:
+    """Delete numba's cached machine code when a module compiled code is made from has changed.
+
+    numba caches each compiled function beside its source and keys it on that one file alone, so
+    a kernel calling functions of other files (estimation.ekf_batch calls ekf_math, which calls
+    kinematics) would go on running the old code after those files changed. A stamp of those
+    modules (paths, timestamps, sizes) is kept beside the caches; when it no longer matches, the
+    caches go and numba compiles afresh. With NUMBA_CACHE_DIR set, numba's caches are elsewhere
+    and left alone.
+    """
     if 'NUMBA_CACHE_DIR' in os.environ:
         return
-    # the package's sources: in a catkin workspace this file is run by devel's stand-in package,
-    # whose __path__ leads on to the sources
+    # the sources: in a catkin workspace this file is run by devel's stand-in package, whose
+    # __path__ leads on to the folder the modules are imported from
     here = next((Path(p).resolve() for p in __path__ if (Path(p) / 'kinematics.py').is_file()), None)
     if here is None or not os.access(here, os.W_OK):
         return
@@ -51,12 +55,18 @@ def _use_numba_cache_by_sources() -> None:
     for path in _compiled_sources(here):
         st = path.stat()
         stamp.update(f'{path.relative_to(here)} {st.st_mtime_ns} {st.st_size}\n'.encode())
-    caches = here / '__pycache__'
-    folder = caches / f'numba-{stamp.hexdigest()[:16]}'
-    for old in caches.glob('numba-*'):
-        if old != folder:
-            shutil.rmtree(old, ignore_errors=True)
-    os.environ['NUMBA_CACHE_DIR'] = str(folder)
+    marker = here / '__pycache__' / 'numba-sources.sha1'
+    try:
+        if marker.read_text() == stamp.hexdigest():
+            return
+    except OSError:
+        pass
+    for cached in [*here.rglob('*.nbi'), *here.rglob('*.nbc')]:
+        cached.unlink(missing_ok=True)
+    marker.parent.mkdir(exist_ok=True)
+    fresh = marker.with_name(f'{marker.name}.{os.getpid()}')
+    fresh.write_text(stamp.hexdigest())
+    fresh.replace(marker)
 
 
-_use_numba_cache_by_sources()
+_drop_stale_numba_caches()
