@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from diffbot import bag_decode, bagio
-from diffbot.bag_columns import ITEM_KINDS, item_row, read_columns
-from diffbot.bagio import BagReader, BagWriter, Topics
+from diffbot.bag_columns import item_row, read_columns
+from diffbot.bagio import ITEM_KINDS, BagReader, BagWriter, Topics
 from diffbot.types import BodyTwist, ImuSample, Pose2D, WheelAngles
 
 WANTED = {'/joint_states': 'wheels', '/imu/data': 'imu', '/cmd_vel': 'cmd_vel',

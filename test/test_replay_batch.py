@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from diffbot.bag_columns import ITEM_KINDS, read_columns
-from diffbot.bagio import BagReader, BagWriter
+from diffbot.bag_columns import read_columns
+from diffbot.bagio import ITEM_KINDS, BagReader, BagWriter
 from diffbot.estimation import ekf_batch, load_estimation_config, make_pipeline
 from diffbot.estimation.imu_mount import ImuMount
 from diffbot.estimation.ordering import SENSOR_STREAMS, OrderedInput

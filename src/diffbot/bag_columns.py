@@ -1,4 +1,4 @@
-"""A bag's messages as one table per kind, for the compiled replay (diffbot.replay_batch).
+"""A bag's messages as one table per kind, for the compiled replay (diffbot.replay).
 
 ``BagReader`` makes one core object per message; at the contract's rates that costs more than
 the compiled estimator that would consume them. ``read_columns`` keeps the decoded numbers as
@@ -16,10 +16,8 @@ from typing import Optional
 import numpy as np
 
 from diffbot.bag_decode import TABLE_COLUMNS, TableBlock
-from diffbot.bagio import BagError, BagItem, BagReader, Topics
+from diffbot.bagio import ITEM_KINDS, BagError, BagItem, BagReader, Topics
 
-#: Every BagItem kind; an item's code is its place here.
-ITEM_KINDS = ('wheels', 'imu', 'odometry', 'cmd_vel', 'mount', 'truth')
 _CODE = {kind: code for code, kind in enumerate(ITEM_KINDS)}
 
 
@@ -27,7 +25,7 @@ _CODE = {kind: code for code, kind in enumerate(ITEM_KINDS)}
 class BagColumns:
     """The items of a bag in bag order, their numbers in one table per kind.
 
-    code: (n,) each item's kind as its place in ITEM_KINDS. bag_time: (n,) s. row: (n,) the
+    code: (n,) each item's kind as its place in bagio.ITEM_KINDS. bag_time: (n,) s. row: (n,) the
     item's row in its kind's table. tables: kind -> (rows, len(TABLE_COLUMNS[kind])) float64.
     error: the reader's one-line BagError when the bag could not be read whole (the tables hold
     what was read before it). available, message_count, rejected: as BagReader's.
@@ -40,9 +38,6 @@ class BagColumns:
     message_count: int = 0
     rejected: dict = field(default_factory=dict)
     error: Optional[str] = None
-
-    def table(self, kind: str) -> np.ndarray:
-        return self.tables[kind]
 
     def stamps(self) -> np.ndarray:
         """(n,) s: a sensor reading's stamp, any other item's bag time (a command is stamped by

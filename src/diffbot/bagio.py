@@ -46,6 +46,11 @@ class Topics:
     tf_static: Optional[str] = '/tf_static'
 
 
+#: Every BagItem kind, the sensor streams first in estimation.ordering.SENSOR_STREAMS order; the
+#: compiled replay codes an item's kind by its place here.
+ITEM_KINDS = ('wheels', 'imu', 'odometry', 'cmd_vel', 'mount', 'truth')
+
+
 @dataclass(frozen=True)
 class BagItem:
     """One decoded message: kind is 'wheels', 'imu', 'cmd_vel', 'odometry', 'truth' or 'mount'.

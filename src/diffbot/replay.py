@@ -39,8 +39,8 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from diffbot.bag_columns import ITEM_KINDS, read_columns
-from diffbot.bagio import BagError, BagReader, Topics
+from diffbot.bag_columns import read_columns
+from diffbot.bagio import ITEM_KINDS, BagError, BagReader, Topics
 from diffbot.estimation import EstimationConfig, ekf_batch, load_estimation_config, make_pipeline
 from diffbot.estimation.ordering import OUT_OF_ORDER, SENSOR_STREAMS, OrderedInput
 from diffbot.estimation.imu_mount import ImuMount
@@ -159,6 +159,7 @@ class _Replayed:
     truth: np.ndarray
     error: Optional[str]
     bag_rejected: dict
+    kernel: tuple = ()                # the estimators the compiled kernel replayed
 
 
 def run_replay(bag: str | Path, estimators: Sequence[str], topics: Topics = Topics(),
@@ -187,11 +188,11 @@ def run_replay(bag: str | Path, estimators: Sequence[str], topics: Topics = Topi
         parts.append(_replay_streamed(bag, {n: pipelines[n] for n in rest}, topics, config, use_bag_mount,
                                       progress, imu_frame))
     bag_view = parts[-1]
+    part_of = {name: part for part in parts for name in part.tracks}
     metrics = {}
     for name in estimators:
-        part = next(p for p in parts if name in p.tracks)
-        a = part.tracks[name].array()
-        m = {'estimates': int(len(a)), 'rejected': part.rejections[name]}
+        a = part_of[name].tracks[name].array()
+        m = {'estimates': int(len(a)), 'rejected': part_of[name].rejections[name]}
         if len(bag_view.truth) >= 2 and len(a):
             m.update(estimation_metrics(a[:, 0], a[:, 1:4], bag_view.truth[:, 0], bag_view.truth[:, 1:4]).as_dict())
         if len(a):
@@ -199,15 +200,14 @@ def run_replay(bag: str | Path, estimators: Sequence[str], topics: Topics = Topi
         metrics[name] = m
     if bag_view.bag_rejected:
         metrics['bag_rejected'] = dict(bag_view.bag_rejected)
-    tracks = {name: next(p.tracks[name] for p in parts if name in p.tracks) for name in estimators}
-    kernel = tuple(name for name in tabled if ekf_batch.supports(pipelines[name]))
-    return ReplayResult(tracks, bag_view.truth, metrics, bag_view.error, kernel)
+    tracks = {name: part_of[name].tracks[name] for name in estimators}
+    return ReplayResult(tracks, bag_view.truth, metrics, bag_view.error, parts[0].kernel if tabled else ())
 
 
 def _fed_by_tables(pipeline) -> bool:
     """Whether bag_columns' tables hold what the pipeline reads (its IMU table has no orientation)."""
-    selections = getattr(pipeline.estimator, 'sensors', None)
-    return selections is None or selections.selections()['imu_orientation'] is None
+    sensors = getattr(pipeline.estimator, 'sensors', None)
+    return sensors is None or sensors.selections()['imu_orientation'] is None
 
 
 def _sensor_topics(topics: Topics) -> dict:
@@ -242,11 +242,12 @@ def _replay_compiled(bag, pipelines: dict, topics: Topics, config: EstimationCon
     expected = np.array([topic is not None and topic in columns.available for topic in _sensor_topics(topics).values()])
     order, dropped, _ = feed_order(code[fed], stamps[fed], expected, RECORDER_LAG, config.reorder_wait)
     mounts = ekf_batch.mount_rows(columns.tables['mount'])
-    tracks, rejections = {}, {}
+    tracks, rejections, kernel = {}, {}, []
     for name, pipeline in pipelines.items():
         result = None
         if ekf_batch.supports(pipeline):
             result = ekf_batch.run(pipeline, fed[order], code, columns.row, columns.tables, mounts)
+            kernel += [name] if result is not None else []
         if result is None:
             result = _feed_classes(pipeline, fed[order], columns)
         tracks[name] = EstimateTrack(name, result[0])
@@ -258,7 +259,7 @@ def _replay_compiled(bag, pipelines: dict, topics: Topics, config: EstimationCon
         if late:
             out_of_order[kind] = late
     error = columns.error or _reading_error(bag, columns.available, columns.message_count, topics, out_of_order)
-    return _Replayed(tracks, rejections, columns.tables['truth'].copy(), error, columns.rejected)
+    return _Replayed(tracks, rejections, columns.tables['truth'].copy(), error, columns.rejected, tuple(kernel))
 
 
 def _feed_classes(pipeline, items: np.ndarray, columns) -> tuple[list, dict]:

@@ -7,8 +7,9 @@ more per message than the EKF itself. ``feed_order`` runs the same two stages ov
 whole bag and returns the order as indices; test/test_replay_batch.py holds it to the classes,
 item for item, on random streams. The classes stay the reference (and the nodes' ordering).
 
-Item codes: the sensor streams in ``ordering.SENSOR_STREAMS`` order (their tie-breaking ranks),
-then commands (held by their arrival) and mounts (applied as they leave the interleave).
+Item codes are places in bagio.ITEM_KINDS: the sensor streams first, in ``SENSOR_STREAMS``
+order (their tie-breaking ranks), then commands (held by their arrival) and mounts (applied as
+they leave the interleave).
 """
 from __future__ import annotations
 
@@ -18,11 +19,12 @@ import math
 import numpy as np
 from numba import njit
 
+from diffbot.bagio import ITEM_KINDS
 from diffbot.estimation.ordering import SENSOR_STREAMS
 
-WHEELS, IMU, ODOMETRY, COMMAND, MOUNT = range(5)
-CODES = {'wheels': WHEELS, 'imu': IMU, 'odometry': ODOMETRY, 'cmd_vel': COMMAND, 'mount': MOUNT}
-assert tuple(CODES)[:3] == SENSOR_STREAMS
+CODES = {kind: ITEM_KINDS.index(kind) for kind in ('wheels', 'imu', 'odometry', 'cmd_vel', 'mount')}
+WHEELS, IMU, ODOMETRY, COMMAND, MOUNT = CODES.values()
+assert ITEM_KINDS[:3] == SENSOR_STREAMS
 _STREAMS = len(SENSOR_STREAMS)
 _HELD_RANK = _STREAMS                    # StampOrder.held_rank
 
@@ -40,11 +42,17 @@ def _stamp_order_release(heap, watermark, state, max_wait, out, n_out):
         if w >= newest - max_wait or (starting and w == -math.inf):
             ready_until = min(ready_until, w)
     while len(heap) > 0 and heap[0][0] <= ready_until:
-        key, _, _, i = heapq.heappop(heap)
-        state[0] = max(state[0], key)
-        out[n_out] = i
-        n_out += 1
+        n_out = _pop(heap, state, out, n_out)
     return n_out
+
+
+@njit(cache=True)
+def _pop(heap, state, out, n_out):
+    """StampOrder._pop: the oldest held item to ``out``; returns the new length of ``out``."""
+    key, _, _, i = heapq.heappop(heap)
+    state[0] = max(state[0], key)
+    out[n_out] = i
+    return n_out + 1
 
 
 @njit(cache=True)
@@ -127,10 +135,7 @@ def feed_order(codes, stamps, expected, lag, max_wait):
             state[1] = min(state[1], stamp)
             n_out = _stamp_order_release(heap, watermark, state, max_wait, out, n_out)
     while len(heap) > 0:                               # StampOrder.flush
-        key, _, _, j = heapq.heappop(heap)
-        state[0] = max(state[0], key)
-        out[n_out] = j
-        n_out += 1
+        n_out = _pop(heap, state, out, n_out)
     return out[:n_out], dropped, first_dropped
 
 
