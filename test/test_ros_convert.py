@@ -10,9 +10,10 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, JointState
 
 from diffbot import bag_decode
+from diffbot.estimation.compiled_pipeline import imu_row
 from diffbot.ros import convert
 from diffbot.trajectory import Trajectory, TrackingError
-from diffbot.types import BodyTwist, Estimate, GroundTruth, ImuSample, Pose2D, WheelAngles
+from diffbot.types import BodyTwist, Estimate, GroundTruth, ImuRates, ImuSample, Pose2D, WheelAngles
 
 
 def joint_state(names, positions, stamp=12.5):
@@ -230,12 +231,42 @@ def test_imu_from_bytes_equals_the_message_path(msg):
     np.testing.assert_array_equal(imu.values, (w.x, w.y, w.z, a.x, a.y, a.z, o.x, o.y, o.z, o.w))
 
 
+def rates_of(sample):
+    """The ImuRates that carries what ``sample`` says of its angular velocity (NaN for none)."""
+    row = imu_row(sample)
+    return ImuRates(row[0], row[1:4], row[4:])
+
+
+@pytest.mark.parametrize('msg', list(imu_messages()))
+def test_imu_rates_from_bytes_are_the_samples_rates(msg):
+    raw = serialised(msg)
+    for data in (raw, _frame_not_utf8(raw)):                # the fixed layout, then genpy
+        rates = convert.imu_from_bytes(data, Imu._md5sum, rates_only=True)
+        full = convert.imu_from_bytes(data, Imu._md5sum)
+        assert isinstance(rates.sample, ImuRates)
+        expected = rates_of(full.sample)
+        assert rates.sample.stamp == expected.stamp
+        np.testing.assert_array_equal(rates.sample.rate, expected.rate)
+        np.testing.assert_array_equal(rates.sample.cov, expected.cov)
+        np.testing.assert_array_equal(rates.values, full.values)
+        assert rates.frame_id == full.frame_id
+
+
+def _frame_not_utf8(raw: bytes) -> bytes:
+    raw = bytearray(raw)
+    raw[16] = 0xff                                  # first byte of frame_id
+    assert bag_decode.imu_fields(bytes(raw)) is None
+    return bytes(raw)
+
+
 def test_imu_from_bytes_rejects_absent_rates_another_type_and_cut_off_bytes():
     msg = next(imu_messages())
     msg.angular_velocity_covariance = [-1.0] + [0.0] * 8
-    with pytest.raises(convert.RejectedMessage) as info:
-        convert.imu_from_bytes(serialised(msg), Imu._md5sum)
-    assert info.value.reason == 'no_angular_velocity'
+    for rates_only in (False, True):
+        for raw in (serialised(msg), _frame_not_utf8(serialised(msg))):
+            with pytest.raises(convert.RejectedMessage) as info:
+                convert.imu_from_bytes(raw, Imu._md5sum, rates_only)
+            assert info.value.reason == 'no_angular_velocity'
     with pytest.raises(convert.RejectedMessage) as info:
         convert.imu_from_bytes(serialised(msg), Twist._md5sum)
     assert info.value.reason == 'wrong_type'
@@ -246,11 +277,9 @@ def test_imu_from_bytes_rejects_absent_rates_another_type_and_cut_off_bytes():
 
 
 def test_imu_from_bytes_with_a_frame_that_is_not_utf8_takes_genpy_and_agrees():
-    raw = bytearray(serialised(next(imu_messages())))
-    raw[16] = 0xff                                  # first byte of frame_id
-    assert bag_decode.imu_fields(bytes(raw)) is None
-    imu = convert.imu_from_bytes(bytes(raw), Imu._md5sum)
-    same_sample(imu.sample, convert.imu_sample_from_msg(Imu().deserialize(bytes(raw))))
+    raw = _frame_not_utf8(serialised(next(imu_messages())))
+    imu = convert.imu_from_bytes(raw, Imu._md5sum)
+    same_sample(imu.sample, convert.imu_sample_from_msg(Imu().deserialize(raw)))
 
 
 @pytest.mark.parametrize('names, positions, velocities', [

@@ -237,21 +237,26 @@ class Ekf:
     # ----------------------------------------------------------------- output
     def estimate(self) -> Estimate:
         """The current estimate (pose in odom, twist in base_link) with covariances."""
-        px, py, th, v_r, v_l = self.x[:5].tolist()
-        W = self.turn_track_width
-        v, omega = body_from_wheels(v_r, v_l, W)
-        P = self.P
-        (rr, rl), (lr, ll) = P[VR:VL + 1, VR:VL + 1].tolist()
-        # J P_wheels J^T with J = d(v, omega)/d(v_r, v_l) = [[1/2, 1/2], [1/W, -1/W]]
-        var_v = 0.25 * (rr + rl + lr + ll)
-        cov_v_omega = 0.5 * (rr - rl + lr - ll) / W
-        var_omega = (rr - rl - lr + ll) / (W * W)
-        return Estimate(stamp=self.t if self.t is not None else 0.0, x=px, y=py, theta=th, v=v, omega=omega,
-                        pose_cov=P[:3, :3].copy(),
-                        twist_cov=np.array([[var_v, cov_v_omega], [cov_v_omega, var_omega]]),
-                        source=self.name)
+        return estimate_from_state(self.t if self.t is not None else 0.0, self.x, self.P, self.turn_track_width,
+                                   self.name)
 
     @property
     def gyro_bias(self) -> float:
         """Estimated gyro bias, rad/s (0 when the bias state is off)."""
         return float(self.x[BG]) if self.n == 6 else 0.0
+
+
+def estimate_from_state(t: float, x: np.ndarray, P: np.ndarray, turn_track_width: float,
+                        source: str = Ekf.name) -> Estimate:
+    """The Estimate of the EKF's state x (n,) and covariance P (n, n) at time t (s): the pose,
+    and the body twist (v, omega) of the wheel speeds with its covariance; turn_track_width: m."""
+    px, py, th, v_r, v_l = x[:5].tolist()
+    W = turn_track_width
+    v, omega = body_from_wheels(v_r, v_l, W)
+    (rr, rl), (lr, ll) = P[VR:VL + 1, VR:VL + 1].tolist()
+    # J P_wheels J^T with J = d(v, omega)/d(v_r, v_l) = [[1/2, 1/2], [1/W, -1/W]]
+    var_v = 0.25 * (rr + rl + lr + ll)
+    cov_v_omega = 0.5 * (rr - rl + lr - ll) / W
+    var_omega = (rr - rl - lr + ll) / (W * W)
+    return Estimate(stamp=t, x=px, y=py, theta=th, v=v, omega=omega, pose_cov=P[:3, :3].copy(),
+                    twist_cov=np.array([[var_v, cov_v_omega], [cov_v_omega, var_omega]]), source=source)

@@ -42,11 +42,21 @@ REASONS = ('wheels/stamp', 'wheels/non_finite', 'imu/stamp', 'imu/non_finite', '
  WHEELS_JUMP, COMMAND_NON_FINITE, COMMAND_OUT_OF_RANGE, ENCODERS_LATE, GYRO_LATE) = (
     0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 13)
 N_REASONS = len(REASONS)
+#: After the rejections, the counts array holds the readings the door let in (Pipeline.stats.accepted).
+ACCEPTED = ('wheels', 'imu')
+ACCEPTED_WHEELS, ACCEPTED_IMU = N_REASONS, N_REASONS + 1
+N_COUNTS = N_REASONS + len(ACCEPTED)
 # a source's late count, then its ekf_math outcomes SINGULAR, GATED, NUMERIC (1, 2, 3) after it
 assert (ekf_math.SINGULAR, ekf_math.GATED, ekf_math.NUMERIC) == (1, 2, 3)
 
 #: Columns of the estimates ``run`` returns (replay.EstimateTrack's).
 ESTIMATE_COLUMNS = ('t', 'x', 'y', 'theta', 'var_x', 'var_y', 'var_theta')
+
+#: The kernel's running state besides x and P, the entries of its ``state`` array (booleans as
+#: 0 or 1): where a call leaves off, the next goes on (the compiled pipeline of the nodes).
+STATE = ('has_t', 't', 'command_right', 'command_left', 'z_row_x', 'z_row_y', 'z_row_z', 'has_last',
+         'last_stamp', 'has_ref', 'ref_stamp', 'ref_left', 'ref_right', 'consecutive', 'still')
+COMMAND_AT, Z_ROW_AT = STATE.index('command_right'), STATE.index('z_row_x')
 
 
 #: Setup.estimator
@@ -155,11 +165,28 @@ def run(pipeline: Pipeline, order: np.ndarray, code: np.ndarray, row: np.ndarray
     to ``pipeline``; None where a reading would make the classes raise. mounts: (k, 3) z rows
     of the mount table's rows (ImuMount.z_row)."""
     mounts = np.zeros((0, 3)) if mounts is None else mounts
-    estimates, n_estimates, counts, stopped = _run(
-        order, code, row, tables['wheels'], tables['imu'], tables['cmd_vel'], mounts, setup(pipeline))
-    if stopped:
+    s = setup(pipeline)
+    counts = np.zeros(N_COUNTS, np.int64)
+    estimates, n_estimates, stopped_at = _run(
+        order, code, row, tables['wheels'], tables['imu'], tables['cmd_vel'], mounts, tuple(s),
+        s.x0.copy(), s.P0.copy(), initial_state(s), counts, False, True)
+    if stopped_at >= 0:
         return None
-    return estimates[:n_estimates], {k: int(n) for k, n in zip(REASONS, counts.tolist()) if n}
+    return estimates[:n_estimates], rejections(counts)
+
+
+def initial_state(s: Setup) -> np.ndarray:
+    """The kernel's ``state`` (STATE) before the first reading: no time, no command, the
+    configured mount."""
+    state = np.zeros(len(STATE))
+    state[COMMAND_AT:COMMAND_AT + 2] = math.nan
+    state[Z_ROW_AT:Z_ROW_AT + 3] = s.z_row
+    return state
+
+
+def rejections(counts: np.ndarray) -> dict:
+    """The nonzero rejection counts of a counts array, by REASONS key."""
+    return {k: int(n) for k, n in zip(REASONS, counts[:N_REASONS].tolist()) if n}
 
 
 def mount_rows(quaternions: np.ndarray) -> np.ndarray:
@@ -188,25 +215,31 @@ def _measure(values, variances, positions, fallback):
 
 
 @njit(cache=True)
-def _run(order, code, row, wheels, imu, commands, mounts, s):
-    x, P = s.x0.copy(), s.P0.copy()
-    has_t, t = False, 0.0                              # Ekf.t (None: has_t False)
-    command = np.full(2, math.nan)
-    z_row = s.z_row.copy()
-    has_last, last_stamp = False, 0.0                  # Pipeline._last_stamp
-    has_ref, ref_stamp, ref_left, ref_right = False, 0.0, 0.0, 0.0   # WheelMotionTracker._ref
-    consecutive = 0
-    still = 0                                          # SensorModels._still_readings
-    counts = np.zeros(N_REASONS, np.int64)
-    estimates = np.empty((order.size, 7))
+def _run(order, code, row, wheels, imu, commands, mounts, setup_fields, x, P, state, counts, full, stop):
+    """Feed the items ``order`` from the state (x, P, state, counts: updated in place) on; the
+    estimates (rows of ESTIMATE_COLUMNS, or with ``full`` of t, x, P flattened), how many, and
+    the position in ``order`` of a reading whose measurement is not finite (-1: none). With
+    ``stop`` that reading ends the call (the classes would raise); without, it is counted as
+    its source's numeric rejection and the call goes on. setup_fields: tuple(Setup) (numba
+    takes a plain tuple in a third of a NamedTuple's time: 2.7 against 7 us a call)."""
+    s = Setup(*setup_fields)
+    has_t, t = state[0] != 0.0, state[1]               # Ekf.t (None: has_t False)
+    command = state[COMMAND_AT:COMMAND_AT + 2]         # views: written through to state
+    z_row = state[Z_ROW_AT:Z_ROW_AT + 3]
+    has_last, last_stamp = state[7] != 0.0, state[8]   # Pipeline._last_stamp
+    has_ref, ref_stamp, ref_left, ref_right = state[9] != 0.0, state[10], state[11], state[12]   # WheelMotionTracker._ref
+    consecutive = int(state[13])
+    still = int(state[14])                             # SensorModels._still_readings
+    estimates = np.empty((order.size, 1 + x.size + x.size * x.size if full else 7))
     n_estimates = 0
+    stopped_at = -1
     gyro_position = np.zeros(1, np.int64)
     gyro_fallback = np.array([s.gyro_fallback])
     still_positions = np.array([0, 1])
     still_fallback = np.array([s.standstill_variance, s.standstill_variance])
     no_angles = np.zeros(4, np.bool_)
-    for j in order:
-        kind, r = code[j], row[j]
+    for i in range(order.size):
+        kind, r = code[order[i]], row[order[i]]
         if kind == MOUNT:
             z_row[:] = mounts[r]
             continue
@@ -245,6 +278,7 @@ def _run(order, code, row, wheels, imu, commands, mounts, s):
             has_last = False
         last_stamp = stamp if not has_last else max(last_stamp, stamp)
         has_last = True
+        counts[ACCEPTED_WHEELS if kind == WHEELS else ACCEPTED_IMU] += 1
 
         if kind == WHEELS:                             # WheelMotionTracker.update
             left, right = a, b
@@ -270,7 +304,7 @@ def _run(order, code, row, wheels, imu, commands, mounts, s):
                                            s.left_variance_per_metre)
                 move(x, P, ds, dth, Q_arc)
                 has_t, t = True, stamp
-                n_estimates = _record(estimates, n_estimates, t, x, P)
+                n_estimates = _record(estimates, n_estimates, t, x, P, full)
                 continue
             # SensorModels.encoders
             half_count = 0.5 * s.metres_per_count
@@ -298,7 +332,13 @@ def _run(order, code, row, wheels, imu, commands, mounts, s):
             H = s.H_gyro
             late = GYRO_LATE
         if not valid:
-            return estimates, n_estimates, counts, True
+            if stop:
+                stopped_at = i
+                break
+            if stopped_at < 0:
+                stopped_at = i
+            counts[late + ekf_math.NUMERIC] += 1
+            continue
         # Ekf.update: _advance_to, then fuse
         if not has_t:
             has_t, t = True, stamp
@@ -316,15 +356,25 @@ def _run(order, code, row, wheels, imu, commands, mounts, s):
         if outcome != ekf_math.FUSED:
             counts[late + outcome] += 1
             continue
-        n_estimates = _record(estimates, n_estimates, t, x, P)
-    return estimates, n_estimates, counts, False
+        n_estimates = _record(estimates, n_estimates, t, x, P, full)
+    state[0], state[1], state[7], state[8] = has_t, t, has_last, last_stamp
+    state[9], state[10], state[11], state[12] = has_ref, ref_stamp, ref_left, ref_right
+    state[13], state[14] = consecutive, still
+    return estimates, n_estimates, stopped_at
 
 
 @njit(cache=True)
-def _record(estimates, n_estimates, t, x, P):
-    """Write the estimate (ESTIMATE_COLUMNS) at row n_estimates; returns the next row."""
+def _record(estimates, n_estimates, t, x, P, full):
+    """Write the estimate at row n_estimates (ESTIMATE_COLUMNS, or with ``full`` t, x, P
+    flattened); returns the next row."""
     e = estimates[n_estimates]
-    e[0], e[1], e[2], e[3], e[4], e[5], e[6] = t, x[0], x[1], x[2], P[0, 0], P[1, 1], P[2, 2]
+    if full:
+        n = x.size
+        e[0] = t
+        e[1:1 + n] = x
+        e[1 + n:] = P.ravel()
+    else:
+        e[0], e[1], e[2], e[3], e[4], e[5], e[6] = t, x[0], x[1], x[2], P[0, 0], P[1, 1], P[2, 2]
     return n_estimates + 1
 
 
@@ -336,3 +386,5 @@ def compile_all() -> None:
     code = np.array([WHEELS, IMU, COMMAND, WHEELS, MOUNT])
     for name in ('ekf', 'dead_reckoning'):
         run(make_pipeline(name), np.arange(5), code, np.array([0, 0, 0, 1, 0]), tables, np.array([[0.0, 0.0, 1.0]]))
+    from diffbot.estimation.compiled_pipeline import CompiledPipeline
+    CompiledPipeline(make_pipeline('ekf'))             # the nodes' call

@@ -103,21 +103,23 @@ class OrderedInput:
 
     push(kind, reading) takes 'wheels' (WheelAngles), 'imu' (ImuSample), 'odometry' (BodyTwist)
     by the reading's stamp and 'cmd_vel' (BodyTwist) by the given arrival time, and returns the
-    (pipeline name, estimate) pairs that the released readings produced.
+    (pipeline name, estimate) pairs that the released readings produced, pipeline by pipeline
+    (each pipeline's ``feed`` takes the released readings at once).
     """
 
     def __init__(self, pipelines, max_wait: float):
         self.pipelines = list(pipelines)
         self.order = StampOrder(SENSOR_STREAMS, max_wait)
 
-    def push(self, kind: str, reading, arrival: float | None = None) -> list:
+    def push(self, kind: str, reading, arrival: float | None = None, due=None) -> list:
+        """due: which estimates to return, as Pipeline.feed's (all without it)."""
         if kind == 'cmd_vel':
             ready = self.order.hold(kind, reading.stamp if arrival is None else arrival, reading)
         elif kind in SENSOR_STREAMS:
             ready = self.order.push(kind, reading.stamp, reading)
         else:
             raise ValueError(f'unknown reading kind {kind!r}')
-        return self._feed(ready)
+        return self._feed(ready, due)
 
     def flush(self) -> list:
         """Release and feed everything still held (end of a bag, shutdown)."""
@@ -139,14 +141,7 @@ class OrderedInput:
         empty when there were none."""
         return {OUT_OF_ORDER: self.order.dropped_old} if self.order.dropped_old else {}
 
-    def _feed(self, ready) -> list:
-        out = []
-        for kind, item in ready:
-            for p in self.pipelines:
-                if kind == 'cmd_vel':
-                    p.command(item)
-                    continue
-                estimate = getattr(p, kind)(item)      # Pipeline.wheels, .imu or .odometry
-                if estimate is not None:
-                    out.append((p.name, estimate))
-        return out
+    def _feed(self, ready, due=None) -> list:
+        if not ready:
+            return []
+        return [(p.name, estimate) for p in self.pipelines for estimate in p.feed(ready, due)]

@@ -185,6 +185,20 @@ class Pipeline:
         else:
             self.estimator.on_command(cmd)
 
+    def feed(self, readings, due=None) -> list[Estimate]:
+        """Feed (kind, reading) pairs in their order, kind 'wheels', 'imu', 'odometry' or
+        'cmd_vel' (a command); the estimates they produced, those whose stamp ``due`` accepts
+        when it is given (it is asked of each in order)."""
+        out = []
+        for kind, reading in readings:
+            if kind == 'cmd_vel':
+                self.command(reading)
+                continue
+            estimate = getattr(self, kind)(reading)      # wheels, imu or odometry
+            if estimate is not None and (due is None or due(estimate.stamp)):
+                out.append(estimate)
+        return out
+
     def latest(self) -> Optional[Estimate]:
         return self._latest
 

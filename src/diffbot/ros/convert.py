@@ -33,7 +33,7 @@ from sensor_msgs.msg import Imu, JointState
 from diffbot import bag_decode
 from diffbot.bagio import yaw_from_quaternion
 from diffbot.trajectory import ReferencePoint, ReferenceSamples, TrackingError
-from diffbot.types import BodyTwist, Estimate, GroundTruth, ImuSample, Pose2D, WheelAngles
+from diffbot.types import BodyTwist, Estimate, GroundTruth, ImuRates, ImuSample, Pose2D, WheelAngles
 
 LEFT_WHEEL_JOINT = 'left_wheel_joint'
 RIGHT_WHEEL_JOINT = 'right_wheel_joint'
@@ -41,6 +41,8 @@ RIGHT_WHEEL_JOINT = 'right_wheel_joint'
 #: Indices of x, y and yaw in a 6x6 pose covariance; of vx and wz in a twist covariance.
 POSE_INDICES = (0, 1, 5)
 TWIST_INDICES = (0, 5)
+
+_NO_COV = (math.nan,) * 9      # ImuRates.cov of a sensor that gave none
 
 #: Variance given to z, roll, pitch (and vy, vz, wx, wy) of a planar robot: m^2 or rad^2.
 PLANAR_VARIANCE = 1e-9
@@ -156,13 +158,23 @@ def imu_sample_from_msg(msg: Imu) -> ImuSample:
                        msg.linear_acceleration_covariance)
 
 
+def _check_rate(rate_cov: Sequence[float]) -> None:
+    if rate_cov[0] == -1.0:
+        raise RejectedMessage('no_angular_velocity', 'the IMU message marks its angular velocity '
+                                                     'as absent (covariance[0] = -1)')
+
+
+def _imu_rates(stamp: float, rate: Sequence[float], rate_cov: Sequence[float]) -> ImuRates:
+    """The angular velocity fields of one sensor_msgs/Imu -> ImuRates (rejected as _imu_sample)."""
+    _check_rate(rate_cov)
+    return ImuRates(stamp, tuple(rate), tuple(rate_cov) if any(rate_cov) else _NO_COV)   # as _cov3_from_msg
+
+
 def _imu_sample(stamp: float, orientation: Sequence[float], orientation_cov: Sequence[float],
                 rate: Sequence[float], rate_cov: Sequence[float], acceleration: Sequence[float],
                 acceleration_cov: Sequence[float]) -> ImuSample:
     """The fields of one sensor_msgs/Imu -> ImuSample; see imu_sample_from_msg."""
-    if rate_cov[0] == -1.0:
-        raise RejectedMessage('no_angular_velocity', 'the IMU message marks its angular velocity '
-                                                     'as absent (covariance[0] = -1)')
+    _check_rate(rate_cov)
     has_orientation = orientation_cov[0] != -1.0 and any(orientation)
     return ImuSample(
         stamp=stamp,
@@ -174,25 +186,31 @@ def _imu_sample(stamp: float, orientation: Sequence[float], orientation_cov: Seq
 
 
 class ImuMessage(NamedTuple):
-    """What an estimator takes from one sensor_msgs/Imu: the sample, the message's frame, and
-    the numbers a stuck sensor repeats (rates, accelerations, orientation x y z w)."""
-    sample: ImuSample
+    """What an estimator takes from one sensor_msgs/Imu: the sample (an ImuSample, or the
+    ImuRates alone), the message's frame, and the numbers a stuck sensor repeats (rates,
+    accelerations, orientation x y z w)."""
+    sample: ImuSample | ImuRates
     frame_id: str
     values: tuple
 
 
-def imu_from_bytes(raw: bytes, md5sum: str) -> ImuMessage:
+def imu_from_bytes(raw: bytes, md5sum: str, rates_only: bool = False) -> ImuMessage:
     """A serialised sensor_msgs/Imu (``md5sum``: its connection's) -> ImuMessage, the sample as
-    imu_sample_from_msg makes it. Rejected as there, and 'wrong_type' / 'malformed'."""
+    imu_sample_from_msg makes it, or with ``rates_only`` an ImuRates. Rejected as there, and
+    'wrong_type' / 'malformed'."""
     _check_type(Imu, md5sum)
     fields = bag_decode.imu_fields(raw)
     if fields is None:
         msg = _deserialize(Imu, raw)
         w, a, o = msg.angular_velocity, msg.linear_acceleration, msg.orientation
-        return ImuMessage(imu_sample_from_msg(msg), msg.header.frame_id,
-                          (w.x, w.y, w.z, a.x, a.y, a.z, o.x, o.y, o.z, o.w))
+        sample = (_imu_rates(stamp_to_sec(msg.header.stamp), (w.x, w.y, w.z), msg.angular_velocity_covariance)
+                  if rates_only else imu_sample_from_msg(msg))
+        return ImuMessage(sample, msg.header.frame_id, (w.x, w.y, w.z, a.x, a.y, a.z, o.x, o.y, o.z, o.w))
     stamp, frame_id, f = fields
-    sample = _imu_sample(stamp, f[0:4], f[4:13], f[13:16], f[16:25], f[25:28], f[28:37])
+    if rates_only:
+        sample = _imu_rates(stamp, f[13:16], f[16:25])
+    else:
+        sample = _imu_sample(stamp, f[0:4], f[4:13], f[13:16], f[16:25], f[25:28], f[28:37])
     return ImuMessage(sample, frame_id, f[13:16] + f[25:28] + f[0:4])
 
 

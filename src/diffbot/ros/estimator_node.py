@@ -10,7 +10,10 @@ broadcast odom -> base_link; exactly one estimator of a graph does). For another
 ``~use_joint_states`` (bool, default true), ``~imu_orientation`` (bool: fuse the IMU's absolute
 yaw), ``~imu_mount`` ('' the configured mount, 'tf' base_link -> the IMU messages' frame from
 /tf_static, or "YAW PITCH ROLL" in radians), ``~odom_combined_topic`` (robot_pose_ekf's
-geometry_msgs/PoseWithCovarianceStamped output; '' off).
+geometry_msgs/PoseWithCovarianceStamped output; '' off), ``~compiled`` (bool, default
+config/ros.yaml's ``estimator.compiled``: the EKF's per-reading steps compiled,
+diffbot.estimation.compiled_pipeline, the same estimates; it takes the EKF without the IMU's
+absolute yaw and without odometry, other configurations run the classes).
 Subscribes: joint_states (sensor_msgs/JointState), imu (sensor_msgs/Imu; both taken as bytes,
 rospy.AnyMsg, and decoded by diffbot.ros.convert: a publisher of another type is rejected and
 counted, 'wrong_type'), cmd_vel
@@ -60,7 +63,7 @@ from geometry_msgs.msg import PoseWithCovarianceStamped, Twist
 from nav_msgs.msg import Odometry
 
 from diffbot.diagnostics import FROZEN, ClockMonitor, Health, Level, SensorMonitor, estimator_health
-from diffbot.estimation import ESTIMATORS, EstimationConfig, make_pipeline
+from diffbot.estimation import ESTIMATORS, EstimationConfig, compiled_pipeline, make_pipeline
 from diffbot.estimation.pipeline import SENSORS_USED
 from diffbot.estimation.imu_mount import ImuMount, parse_mount
 from diffbot.estimation.ordering import OUT_OF_ORDER, OrderedInput
@@ -105,6 +108,10 @@ class EstimatorNode:
             mount = ImuMount(parse_mount(self.mount_source))
         diagnostics = load_config()
         self.pipeline = make_pipeline(self.name, geometry, estimation, mount=mount)
+        if params.private('compiled', self.config.compiled, bool) and not odom_topic and \
+                compiled_pipeline.supports(self.pipeline):
+            self.pipeline = compiled_pipeline.CompiledPipeline(self.pipeline)
+        self._rates_only = isinstance(self.pipeline, compiled_pipeline.CompiledPipeline)   # IMU as ImuRates
         self.reorder_wait = estimation.reorder_wait
         self.clock_jump_back = estimation.ekf.clock_jump_back
         # ROS time, s: rospy.get_time's value, without its Time object off simulated time
@@ -124,7 +131,7 @@ class EstimatorNode:
         self.published = 0                       # estimates published
         self.resets = 0                          # clock jumps back handled
         self._newest = -math.inf                 # newest sensor stamp taken, s
-        self._latest: Optional[Estimate] = None  # newest estimate, for the diagnostics
+        self._latest: Optional[Estimate] = None  # newest estimate published, for the diagnostics
         self._moving = False                     # the last command asks the wheels to turn
         self._reporter = threading.Thread(target=self._report, name='diagnostics', daemon=True)
         q = self.config.queue_size
@@ -158,7 +165,7 @@ class EstimatorNode:
         self.watchdog.start()
         self._reporter.start()
         rospy.on_shutdown(self._summary)
-        rospy.loginfo(f'{self.name} estimator publishing {rospy.resolve_name(self.pose_topic)}'
+        rospy.loginfo(f'{self.name} estimator{" (compiled)" if self._rates_only else ""} publishing {rospy.resolve_name(self.pose_topic)}'
                       f'{" and TF " + self.frames.odom + " -> " + self.frames.base_link if self.tf else ""}')
 
     def _watch(self, stream: str, topic: str, data_class, callback, queue_size: int, config,
@@ -184,7 +191,7 @@ class EstimatorNode:
         now = self._now()
         monitor = self.monitors['imu']
         try:
-            imu = convert.imu_from_bytes(msg._buff, msg._connection_header.get('md5sum', ''))
+            imu = convert.imu_from_bytes(msg._buff, msg._connection_header.get('md5sum', ''), self._rates_only)
         except convert.RejectedMessage as exc:
             monitor.rejected(exc.reason, now)
             return self._reject('imu', exc)
@@ -260,7 +267,7 @@ class EstimatorNode:
                 self._start_over(stamp)
             elif stamp > self._newest:
                 self._newest = stamp
-        for _, estimate in self.order.push(stream, reading, arrival=stamp):
+        for _, estimate in self.order.push(stream, reading, arrival=stamp, due=self._due):
             self._latest = estimate
             self._publish(estimate)
 
@@ -314,18 +321,21 @@ class EstimatorNode:
             return self.rejected[key]
 
     # -------------------------------------------------------------------- output
-    def _publish(self, est: Optional[Estimate]) -> None:
-        """Publish the first estimate of each 1 / publish_rate slot of message time."""
-        if est is None:
-            return
+    def _due(self, stamp: float) -> bool:
+        """Whether an estimate stamped ``stamp`` (s) is published: the first of each
+        1 / publish_rate slot of message time is (asked of each estimate in order)."""
         rate = self.config.publish_rate
         if rate > 0.0:
-            bucket = math.floor(est.stamp * rate)
+            bucket = math.floor(stamp * rate)
             if self._last_bucket is not None and bucket < self._last_bucket - rate:
                 self._last_bucket = None        # the clock jumped back over a second: start over
             if self._last_bucket is not None and bucket <= self._last_bucket:
-                return
+                return False
             self._last_bucket = bucket
+        return True
+
+    def _publish(self, est: Estimate) -> None:
+        """Publish an estimate that is due: Odometry, and the pose and TF where configured."""
         self.odom_pub.publish(convert.odometry_from_estimate(
             est, self.frames.odom, self.frames.base_link, self.config.planar_variance, self._odometry))
         self.published += 1

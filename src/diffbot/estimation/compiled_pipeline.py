@@ -1,0 +1,155 @@
+"""The EKF's pipeline with its per-reading work compiled: what the EKF node runs.
+
+A ``Pipeline`` spends some twenty Python calls on each reading (the door, the wheel tracker, the
+sensor models, the mount, the filter's time handling), tens of microseconds, several times the
+filter's arithmetic. ``CompiledPipeline`` takes the same readings and gives the same estimates
+and the same counts, computed by ekf_batch's kernel, the replay's, one call for each batch of
+readings the stamp ordering releases (``feed``). The kernel's state (x, P and the door's and the
+tracker's) stays between calls. The Pipeline it is made from is the reference:
+test/test_compiled_pipeline.py holds the two to the same floats.
+
+It takes what ekf_batch takes (``supports``): the EKF fusing the encoders and the gyro, without
+the IMU's absolute yaw and without odometry. One difference from the Pipeline: a measurement
+that is not finite (which the door's checks leave no way to, short of overflow) is counted as
+its source's ``numeric`` rejection, where the Pipeline's Measurement raises.
+"""
+from __future__ import annotations
+
+import math
+from collections import Counter
+from typing import Optional
+
+import numpy as np
+
+from diffbot.estimation import ekf_batch
+from diffbot.estimation.ekf import estimate_from_state
+from diffbot.estimation.imu_mount import ImuMount
+from diffbot.estimation.pipeline import InputStats, Pipeline
+from diffbot.replay_order import COMMAND, IMU, WHEELS
+from diffbot.types import BodyTwist, Estimate, ImuRates, ImuSample, WheelAngles
+
+_NO_COV = (math.nan,) * 9
+_NO_MOUNTS = np.zeros((0, 3))
+_WIDTH = 13                    # columns of the IMU's row, the widest
+_BATCH = 64                    # readings a feed's buffers hold at first
+_ORDER = np.arange(4096)       # the readings' order (as given) and their rows (one each)
+_DOOR_REASONS = ekf_batch.REASONS[:ekf_batch.ENCODERS_LATE]   # the Pipeline's own; then its filter's
+
+
+def supports(pipeline: Pipeline) -> bool:
+    """Whether a CompiledPipeline can stand in for ``pipeline`` (the EKF's, as ekf_batch takes it)."""
+    return ekf_batch.supports(pipeline) and ekf_batch.setup(pipeline).estimator == ekf_batch.EKF
+
+
+def imu_row(reading) -> tuple:
+    """An ImuRates or ImuSample as a row of the kernel's IMU table (bag_decode.TABLE_COLUMNS['imu'])."""
+    if isinstance(reading, ImuRates):
+        return (reading.stamp,) + tuple(reading.rate) + tuple(reading.cov)
+    cov = _NO_COV if reading.angular_velocity_cov is None else tuple(np.ravel(reading.angular_velocity_cov).tolist())
+    return (reading.stamp,) + tuple(np.ravel(reading.angular_velocity).tolist()) + cov
+
+
+class CompiledPipeline:
+    """A Pipeline of the EKF (``supports``) whose readings go through the compiled kernel.
+
+    feed([(kind, reading), ...]) with kind 'wheels' (WheelAngles), 'imu' (ImuRates or
+    ImuSample) and 'cmd_vel' (BodyTwist) returns the estimates, as Pipeline.feed; so do
+    wheels(), imu() and command() for one reading. ``mount`` may be replaced (an ImuMount, from
+    TF); ``rejections`` and ``stats`` count as the Pipeline's do.
+    """
+
+    def __init__(self, pipeline: Pipeline):
+        if not supports(pipeline):
+            raise ValueError(f'the compiled pipeline takes the EKF fusing encoders and gyro alone, '
+                             f'not {pipeline.name} as configured')
+        self.name = pipeline.name
+        setup = ekf_batch.setup(pipeline)
+        self._setup = tuple(setup)
+        self._turn_track_width = pipeline.estimator.filter.turn_track_width
+        self._n = setup.x0.size
+        self._x, self._P = setup.x0.copy(), setup.P0.copy()
+        self._state = ekf_batch.initial_state(setup)
+        self._counts = np.zeros(ekf_batch.N_COUNTS, np.int64)
+        self.mount = pipeline.mount
+        self._latest: Optional[Estimate] = None
+        self._latest_row: Optional[np.ndarray] = None
+        self._rows = np.empty((_BATCH, _WIDTH))     # the readings of a feed (imu_row's columns)
+        self._codes = np.empty(_BATCH, np.int64)
+        self.feed([])                       # loads the compiled kernel now, not at the first reading
+
+    @property
+    def mount(self) -> ImuMount:
+        return self._mount
+
+    @mount.setter
+    def mount(self, mount: ImuMount) -> None:
+        self._mount = mount
+        self._state[ekf_batch.Z_ROW_AT:ekf_batch.Z_ROW_AT + 3] = mount.z_row
+
+    def feed(self, readings, due=None) -> list[Estimate]:
+        """As Pipeline.feed; the Estimate objects (which cost more to make than the kernel's
+        step) are made only of the estimates whose stamp ``due`` accepts (all without it)."""
+        k = len(readings)
+        if k > len(self._rows):
+            self._rows = np.empty((2 * k, _WIDTH))
+            self._codes = np.empty(2 * k, np.int64)
+        rows, codes = self._rows, self._codes
+        for i, (kind, reading) in enumerate(readings):
+            if kind == 'wheels':
+                codes[i] = WHEELS
+                rows[i, :3] = reading.stamp, reading.left, reading.right
+            elif kind == 'imu':
+                codes[i] = IMU
+                rows[i] = imu_row(reading)
+            elif kind == 'cmd_vel':
+                codes[i] = COMMAND
+                rows[i, :3] = reading.stamp, reading.v, reading.omega
+            else:
+                raise ValueError(f'the compiled pipeline takes no {kind!r} readings')
+        # one table serves as the wheels', the IMU's and the commands' (the kernel reads each
+        # kind's columns of its row)
+        order = _ORDER[:k] if k <= len(_ORDER) else np.arange(k)     # as given; reading i in row i
+        estimates, n, _ = ekf_batch._run(
+            order, codes, order, rows, rows, rows, _NO_MOUNTS, self._setup, self._x, self._P, self._state,
+            self._counts, True, False)
+        if n:
+            self._latest_row = estimates[n - 1]
+            self._latest = None
+        return [self._estimate(e) for e in estimates[:n] if due is None or due(e[0])]
+
+    def _estimate(self, row: np.ndarray) -> Estimate:
+        """The Estimate of a kernel's row (t, x, P flattened)."""
+        n = self._n
+        return estimate_from_state(row[0], row[1:1 + n], row[1 + n:].reshape(n, n), self._turn_track_width,
+                                   self.name)
+
+    def wheels(self, angles: WheelAngles) -> Optional[Estimate]:
+        return self._one('wheels', angles)
+
+    def imu(self, sample: ImuRates | ImuSample) -> Optional[Estimate]:
+        return self._one('imu', sample)
+
+    def command(self, cmd: BodyTwist) -> None:
+        self.feed([('cmd_vel', cmd)])
+
+    def _one(self, kind: str, reading) -> Optional[Estimate]:
+        out = self.feed([(kind, reading)])
+        return out[-1] if out else None
+
+    def latest(self) -> Optional[Estimate]:
+        if self._latest is None and self._latest_row is not None:
+            self._latest = self._estimate(self._latest_row)
+        return self._latest
+
+    @property
+    def rejections(self) -> Counter:
+        """All rejections, by the Pipeline's keys: the door's and the filter's."""
+        return Counter(ekf_batch.rejections(self._counts))
+
+    @property
+    def stats(self) -> InputStats:
+        """The readings let in and the door's rejections, as Pipeline.stats."""
+        accepted = dict(zip(ekf_batch.ACCEPTED, self._counts[ekf_batch.N_REASONS:].tolist()))
+        door = {k: v for k, v in ekf_batch.rejections(self._counts).items() if k in _DOOR_REASONS}
+        return InputStats(Counter({k: v for k, v in accepted.items() if v}), Counter(door))
+

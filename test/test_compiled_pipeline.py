@@ -1,0 +1,161 @@
+"""The compiled pipeline (estimation.compiled_pipeline, what the EKF node runs) gives what the
+Pipeline gives: the same estimates bit for bit, the same counts, fed one reading at a time or in
+the batches the stamp ordering releases, and its state carried from one call to the next."""
+import math
+import random
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from diffbot.bagio import BagReader
+from diffbot.estimation import load_estimation_config, make_pipeline
+from diffbot.estimation.compiled_pipeline import CompiledPipeline, imu_row, supports
+from diffbot.estimation.imu_mount import ImuMount
+from diffbot.estimation.ordering import OrderedInput
+from diffbot.estimation.sensors import SensorSettings
+from diffbot.types import BodyTwist, ImuRates, ImuSample
+from test_replay_batch import bad_readings_bag  # noqa: F401  (a fixture)
+
+ROOT = Path(__file__).resolve().parents[1]
+BAGS = sorted((ROOT / 'bags').glob('*.bag'))
+
+
+def fields(e):
+    return (e.stamp, e.x, e.y, e.theta, e.v, e.omega, e.source, e.pose_cov.tolist(), e.twist_cov.tolist())
+
+
+def as_rates(sample: ImuSample) -> ImuRates:
+    """What the node decodes for the compiled pipeline."""
+    row = imu_row(sample)
+    return ImuRates(row[0], row[1:4], row[4:])
+
+
+def readings(bag):
+    return [(item.kind, item.reading) for item in BagReader(bag) if item.kind != 'truth']
+
+
+def feed_ordered(pipeline, items, rates=False):
+    """Through the stamp ordering, as the node feeds (a mount change goes to the pipeline)."""
+    order, out = OrderedInput([pipeline], 0.1), []
+    for kind, reading in items:
+        if kind == 'mount':
+            pipeline.mount = ImuMount.from_quaternion(reading)
+            continue
+        if kind == 'imu' and rates:
+            reading = as_rates(reading)
+        out += [fields(e) for _, e in order.push(kind, reading, arrival=reading.stamp)]
+    return out + [fields(e) for _, e in order.flush()]
+
+
+def assert_same_counts(compiled, pipeline):
+    assert compiled.rejections == pipeline.rejections
+    assert compiled.stats.accepted == pipeline.stats.accepted
+    assert compiled.stats.rejected == pipeline.stats.rejected
+    assert fields(compiled.latest()) == fields(pipeline.latest())
+
+
+@pytest.mark.parametrize('bag', BAGS, ids=lambda p: p.stem)
+def test_the_compiled_pipeline_equals_the_pipeline_on_every_recorded_bag(bag):
+    items = readings(bag)
+    pipeline = make_pipeline('ekf')
+    expected = feed_ordered(pipeline, items)
+    compiled = CompiledPipeline(make_pipeline('ekf'))
+    assert feed_ordered(compiled, items, rates=True) == expected
+    assert len(expected) > 100
+    assert_same_counts(compiled, pipeline)
+
+
+def test_the_compiled_pipeline_equals_the_pipeline_on_bad_readings_in_bag_order(bad_readings_bag):
+    """Without the ordering the pipeline meets late readings and clock jumps; the compiled one
+    is fed in batches of random sizes (its state carried between calls), with ImuSample and
+    ImuRates alike."""
+    items = readings(bad_readings_bag)
+    pipeline = make_pipeline('ekf')
+    expected = []
+    for kind, reading in items:
+        if kind == 'mount':
+            pipeline.mount = ImuMount.from_quaternion(reading)
+        else:
+            expected += [fields(e) for e in pipeline.feed([(kind, reading)])]
+    compiled = CompiledPipeline(make_pipeline('ekf'))
+    rng, got, batch = random.Random(4), [], []
+    for k, (kind, reading) in enumerate(items + [('end', None)]):
+        if kind in ('mount', 'end') or rng.random() < 0.3:
+            got += [fields(e) for e in compiled.feed(batch)]
+            batch = []
+        if kind == 'mount':
+            compiled.mount = ImuMount.from_quaternion(reading)
+        elif kind != 'end':
+            batch.append((kind, as_rates(reading) if kind == 'imu' and k % 2 else reading))
+    assert got == expected
+    assert_same_counts(compiled, pipeline)
+    for reason in ('clock/jumped_back', 'gyro/late', 'wheels/jump_or_stamp', 'wheels/stamp', 'imu/non_finite',
+                   'imu/out_of_range', 'command/non_finite', 'command/out_of_range'):
+        assert compiled.rejections[reason] > 0, reason
+
+
+def test_one_reading_at_a_time_and_other_settings(bad_readings_bag):
+    config = load_estimation_config()
+    config = replace(config, ekf=replace(config.ekf, use_commands=False, use_gyro_bias=False),
+                     sensors=replace(config.sensors, encoders=replace(config.sensors.encoders, fuse=('v', 'omega'))))
+    items = [(k, r) for k, r in readings(bad_readings_bag) if k != 'mount']
+    pipeline, compiled = make_pipeline('ekf', config=config), CompiledPipeline(make_pipeline('ekf', config=config))
+    for kind, reading in items:
+        if kind == 'cmd_vel':
+            assert pipeline.command(reading) is compiled.command(reading) is None
+            continue
+        a, b = getattr(pipeline, kind)(reading), getattr(compiled, kind)(reading)
+        assert (a is None and b is None) or fields(a) == fields(b)
+    assert_same_counts(compiled, pipeline)
+
+
+def test_only_the_estimates_due_are_made_and_the_latest_is_kept():
+    items = [r for r in readings(ROOT / 'bags' / 'paper.bag')[:400] if r[0] != 'mount']
+    every = CompiledPipeline(make_pipeline('ekf')).feed(items)
+    asked = []
+    compiled = CompiledPipeline(make_pipeline('ekf'))
+    due = compiled.feed(items, due=lambda stamp: asked.append(stamp) or len(asked) % 5 == 0)
+    assert asked == [e.stamp for e in every]
+    assert [fields(e) for e in due] == [fields(e) for e in every[4::5]]
+    assert fields(compiled.latest()) == fields(every[-1])
+    pipeline = make_pipeline('ekf')
+    assert [fields(e) for e in pipeline.feed(items, due=lambda stamp: True)] == [fields(e) for e in every]
+
+
+def test_a_measurement_the_pipeline_refuses_is_counted():
+    """A gyro variance of 0: the Pipeline's Measurement raises; the compiled pipeline counts the
+    reading as the gyro's numeric rejection and goes on."""
+    config = load_estimation_config()
+    sensors = replace(config.sensors, gyro=SensorSettings(('yaw_rate',), (0.0,), use_message_covariance=False))
+    config = replace(config, sensors=sensors)
+    sample = ImuSample(1.0, np.array([0.0, 0.0, 0.1]))
+    with pytest.raises(ValueError):
+        make_pipeline('ekf', config=config).imu(sample)
+    compiled = CompiledPipeline(make_pipeline('ekf', config=config))
+    assert compiled.imu(sample) is None
+    assert compiled.imu(ImuSample(1.01, np.array([0.0, 0.0, 0.1]))) is None
+    assert compiled.rejections == {'gyro/numeric': 2}
+    assert compiled.stats.accepted == {'imu': 2}
+
+
+def test_what_it_does_not_take():
+    config = load_estimation_config()
+    yaw = replace(config, sensors=replace(config.sensors, imu_orientation=replace(
+        config.sensors.imu_orientation, fuse=('yaw',))))
+    for pipeline in (make_pipeline('ekf_paper'), make_pipeline('dead_reckoning'), make_pipeline('ekf', config=yaw)):
+        assert not supports(pipeline)
+        with pytest.raises(ValueError, match='compiled pipeline takes'):
+            CompiledPipeline(pipeline)
+    with pytest.raises(ValueError, match="no 'odometry' readings"):
+        CompiledPipeline(make_pipeline('ekf')).feed([('odometry', BodyTwist(1.0, 0.1, 0.0))])
+
+
+def test_long_batches():
+    """More readings in one feed than its buffers first hold."""
+    items = [r for r in readings(ROOT / 'bags' / 'paper.bag')[:5000] if r[0] != 'mount']
+    pipeline = make_pipeline('ekf')
+    expected = [fields(e) for e in pipeline.feed(items)]
+    assert [fields(e) for e in CompiledPipeline(make_pipeline('ekf')).feed(items)] == expected
+    assert math.isfinite(expected[-1][1])
