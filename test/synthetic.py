@@ -126,3 +126,68 @@ def write_bag(path, d: Drive, wheels, imu, cmds, truth_rate: float = 50.0) -> No
             else:
                 v, _ = body_from_wheels(d.v_right[item], d.v_left[item], GEOM.track_width)
                 bag.odometry(bt, stamp, Pose2D(*d.truth[item]), float(v), float(d.omega[item]))
+def _mount_message(bag, roll):
+    from rosbags.typesys import get_types_from_msg
+    if 'tf2_msgs/msg/TFMessage' not in bag.store.types:
+        bag.store.register(get_types_from_msg('geometry_msgs/TransformStamped[] transforms', 'tf2_msgs/msg/TFMessage'))
+    T = bag.store.types
+    tf = T['geometry_msgs/msg/TransformStamped'](
+        header=bag._header(0.0, 'base_link'), child_frame_id='imu_link',
+        transform=T['geometry_msgs/msg/Transform'](
+            translation=T['geometry_msgs/msg/Vector3'](x=0.0, y=0.0, z=0.05),
+            rotation=T['geometry_msgs/msg/Quaternion'](x=math.sin(roll / 2), y=0.0, z=0.0, w=math.cos(roll / 2))))
+    return T['tf2_msgs/msg/TFMessage'](transforms=[tf])
+
+
+def write_bad_readings_bag(path):
+    """A bag at ``path`` of the tour with every kind of reading the door, the tracker or the filter turns away: stamps
+    unset, non-finite, out of range, repeated, late and far back (clock jumps); wheel jumps; IMU
+    covariances missing or unusable; bad commands; and the IMU's mount changed mid-bag."""
+    d = drive(TOUR, scrub=1.08)
+    wheels = wheel_angles(d, quantise=True)
+    imu = gyro_samples(d, bias=0.016, noise=0.002)
+    cmds = commands(TOUR)
+    events = []
+    for k, w in enumerate(wheels):
+        if k == 40:
+            w = WheelAngles(0.0, w.left, w.right)
+        elif k == 60:
+            w = WheelAngles(w.stamp, math.nan, w.right)
+        elif k in (80, 81):
+            w = WheelAngles(w.stamp, w.left + 5.0, w.right)            # a jump, twice
+        elif k in (120, 121, 122):
+            w = WheelAngles(w.stamp, w.left + 50.0, w.right)           # a counter reset
+        elif k == 140:
+            w = WheelAngles(wheels[k - 1].stamp, w.left, w.right)      # stamp repeated
+        events.append((w.stamp + 0.002, 'w', w))
+    for k, s in enumerate(imu):
+        stamp, rate, cov = s.stamp, s.angular_velocity.copy(), s.angular_velocity_cov
+        if k == 100:
+            rate[2] = math.nan
+        elif k == 150:
+            rate[2] = 60.0
+        elif k % 97 == 0:
+            cov = None
+        elif k % 89 == 0:
+            cov = -np.eye(3)
+        elif k == 400:
+            stamp = s.stamp - 0.08                                      # late for the filter
+        events.append((s.stamp + 0.002, 'i', ImuSample(stamp, rate, cov)))
+    for k, c in enumerate(cmds):
+        if k == 10:
+            c = BodyTwist(c.stamp, math.nan, 0.0)
+        elif k == 11:
+            c = BodyTwist(c.stamp, 50.0, 0.0)
+        events.append((c.stamp + 0.002, 'c', c))
+    t_back = wheels[len(wheels) // 2].stamp
+    for w in wheels[len(wheels) // 2:len(wheels) // 2 + 30]:           # a clock jump back by 5 s
+        events.append((t_back + 0.5 + (w.stamp - t_back), 'w', WheelAngles(w.stamp - 5.0 + 0.5, w.left, w.right)))
+    events.append((wheels[300].stamp + 0.0021, 'm', math.pi - 0.05))
+    events.sort(key=lambda e: e[0])
+    with BagWriter(path) as bag:
+        for bag_time, kind, item in events:
+            if kind == 'm':
+                bag.write_message('/tf_static', 'tf2_msgs/msg/TFMessage', bag_time, _mount_message(bag, item))
+            else:
+                {'w': bag.wheels, 'i': bag.imu, 'c': bag.cmd_vel}[kind](bag_time, item)
+    return path

@@ -16,7 +16,6 @@ from diffbot.estimation.imu_mount import ImuMount
 from diffbot.estimation.ordering import OrderedInput
 from diffbot.estimation.sensors import SensorSettings
 from diffbot.types import BodyTwist, ImuRates, ImuSample
-from test_replay_batch import bad_readings_bag  # noqa: F401  (a fixture)
 
 ROOT = Path(__file__).resolve().parents[1]
 BAGS = sorted((ROOT / 'bags').glob('*.bag'))

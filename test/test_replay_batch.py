@@ -14,15 +14,13 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from diffbot.bag_columns import read_columns
-from diffbot.bagio import ITEM_KINDS, BagReader, BagWriter
+from diffbot.bagio import ITEM_KINDS, BagReader
 from diffbot.estimation import ekf_batch, load_estimation_config, make_pipeline
 from diffbot.estimation.imu_mount import ImuMount
 from diffbot.estimation.ordering import SENSOR_STREAMS, OrderedInput
 from diffbot.estimation.sensors import SensorSettings
 from diffbot.replay import TopicInterleave, run_replay
 from diffbot.replay_order import CODES, feed_order
-from diffbot.types import BodyTwist, ImuSample, WheelAngles
-from synthetic import TOUR, commands, drive, gyro_samples, wheel_angles
 
 ROOT = Path(__file__).resolve().parents[1]
 KINDS = {code: kind for kind, code in CODES.items()}
@@ -41,9 +39,9 @@ def reference_order(codes, stamps, expected, lag, max_wait):
     class Recorder:
         name = 'recorder'
 
-        def wheels(self, item):
-            fed.append(item.index)
-        imu = odometry = command = wheels
+        def feed(self, readings, due=None):
+            fed.extend(item.index for _, item in readings)
+            return []
 
     interleave, feed = TopicInterleave(lag), OrderedInput([Recorder()], max_wait)
 
@@ -108,75 +106,6 @@ def assert_same_replay(bag, estimators=('ekf',), kernel=None, **kwargs):
 def test_compiled_replay_equals_the_classes_on_every_recorded_bag(bag):
     result = assert_same_replay(bag, ('ekf', 'dead_reckoning'))
     assert result.metrics['ekf']['estimates'] > 1000
-
-
-def _mount_message(bag, roll):
-    from rosbags.typesys import get_types_from_msg
-    if 'tf2_msgs/msg/TFMessage' not in bag.store.types:
-        bag.store.register(get_types_from_msg('geometry_msgs/TransformStamped[] transforms', 'tf2_msgs/msg/TFMessage'))
-    T = bag.store.types
-    tf = T['geometry_msgs/msg/TransformStamped'](
-        header=bag._header(0.0, 'base_link'), child_frame_id='imu_link',
-        transform=T['geometry_msgs/msg/Transform'](
-            translation=T['geometry_msgs/msg/Vector3'](x=0.0, y=0.0, z=0.05),
-            rotation=T['geometry_msgs/msg/Quaternion'](x=math.sin(roll / 2), y=0.0, z=0.0, w=math.cos(roll / 2))))
-    return T['tf2_msgs/msg/TFMessage'](transforms=[tf])
-
-
-@pytest.fixture(scope='module')
-def bad_readings_bag(tmp_path_factory):
-    """The tour with every kind of reading the door, the tracker or the filter turns away: stamps
-    unset, non-finite, out of range, repeated, late and far back (clock jumps); wheel jumps; IMU
-    covariances missing or unusable; bad commands; and the IMU's mount changed mid-bag."""
-    d = drive(TOUR, scrub=1.08)
-    wheels = wheel_angles(d, quantise=True)
-    imu = gyro_samples(d, bias=0.016, noise=0.002)
-    cmds = commands(TOUR)
-    events = []
-    for k, w in enumerate(wheels):
-        if k == 40:
-            w = WheelAngles(0.0, w.left, w.right)
-        elif k == 60:
-            w = WheelAngles(w.stamp, math.nan, w.right)
-        elif k in (80, 81):
-            w = WheelAngles(w.stamp, w.left + 5.0, w.right)            # a jump, twice
-        elif k in (120, 121, 122):
-            w = WheelAngles(w.stamp, w.left + 50.0, w.right)           # a counter reset
-        elif k == 140:
-            w = WheelAngles(wheels[k - 1].stamp, w.left, w.right)      # stamp repeated
-        events.append((w.stamp + 0.002, 'w', w))
-    for k, s in enumerate(imu):
-        stamp, rate, cov = s.stamp, s.angular_velocity.copy(), s.angular_velocity_cov
-        if k == 100:
-            rate[2] = math.nan
-        elif k == 150:
-            rate[2] = 60.0
-        elif k % 97 == 0:
-            cov = None
-        elif k % 89 == 0:
-            cov = -np.eye(3)
-        elif k == 400:
-            stamp = s.stamp - 0.08                                      # late for the filter
-        events.append((s.stamp + 0.002, 'i', ImuSample(stamp, rate, cov)))
-    for k, c in enumerate(cmds):
-        if k == 10:
-            c = BodyTwist(c.stamp, math.nan, 0.0)
-        elif k == 11:
-            c = BodyTwist(c.stamp, 50.0, 0.0)
-        events.append((c.stamp + 0.002, 'c', c))
-    t_back = wheels[len(wheels) // 2].stamp
-    for w in wheels[len(wheels) // 2:len(wheels) // 2 + 30]:           # a clock jump back by 5 s
-        events.append((t_back + 0.5 + (w.stamp - t_back), 'w', WheelAngles(w.stamp - 5.0 + 0.5, w.left, w.right)))
-    events.append((wheels[300].stamp + 0.0021, 'm', math.pi - 0.05))
-    events.sort(key=lambda e: e[0])
-    path = tmp_path_factory.mktemp('bags') / 'bad_readings.bag'
-    with BagWriter(path) as bag:
-        for bag_time, kind, item in events:
-            if kind == 'm':
-                bag.write_message('/tf_static', 'tf2_msgs/msg/TFMessage', bag_time, _mount_message(bag, item))
-            else:
-                {'w': bag.wheels, 'i': bag.imu, 'c': bag.cmd_vel}[kind](bag_time, item)
-    return path
 
 
 def test_compiled_replay_equals_the_classes_on_a_bag_of_bad_readings(bad_readings_bag):
