@@ -14,7 +14,7 @@ from diffbot.estimation.pipeline import load_estimation_config
 
 FIGURES = {
     'EKF step': 4, 'Controller step': 2, 'Offline replay': 8, 'Closed-loop simulation': 1, 'compare': 3,
-    'ROS nodes': 16, 'Latency': 5,
+    'ROS nodes': 16, 'Latency': 6,
 }
 
 
@@ -30,8 +30,10 @@ def test_quick_bench_measures_every_figure(quick):
         sections.setdefault(f.section, []).append(f)
     assert {s: len(fs) for s, fs in sections.items()} == FIGURES
     recorded_elsewhere = [f for f in figures if 'as compare.md records' in f.name]
+    (pace,) = [f for f in figures if f.name == 'simulated plant: behind its pace']
+    assert len(pace.samples) == 1 and pace.samples[0] >= 0.0 and 'fell behind' in pace.note
     for f in figures:
-        if f not in recorded_elsewhere:
+        if f not in recorded_elsewhere and f is not pace:
             assert f.samples and all(math.isfinite(v) and v > 0 for v in f.samples), f.name
             assert f.median <= f.p99
     assert all(r.samples and all(math.isfinite(v) and v > 0 for v in r.samples) for r in ratios)

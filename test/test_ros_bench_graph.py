@@ -3,6 +3,8 @@ attributes each estimate to its sensor message and each command to its estimate 
 and on the running graph every estimate and every command is attributed (the controller's
 cmd_vel_stamped carries the stamp of an estimate it received) while /cmd_vel stays a Twist.
 """
+import os
+import signal
 import subprocess
 import sys
 import time
@@ -107,7 +109,8 @@ def test_match_takes_the_nearest_stamp_within_the_tolerance():
 
 @pytest.fixture(scope='module')
 def running_graph():
-    """The bench's graph, driving, with the probe's latencies of 2 s; its topic types."""
+    """The bench's graph, driving, with the probe's latencies of 2 s; its topic types; the
+    plant's pace before and after it was stopped (SIGSTOP) for 0.6 s."""
     ros_environment()
     with bench_graph.graph('test') as g:
         path = bench_graph.bench_trajectory(g.folder, 40.0)
@@ -115,11 +118,18 @@ def running_graph():
         g.wait_driving()
         lat = bench_graph.record_latencies(g, 2.0)
         _, _, types = g.master.getTopicTypes(bench_graph.CALLER)
-    return lat, dict(types)
+        pace = [bench_graph.plant_pace(g)]
+        plant = g.pid('/plant')
+        os.kill(plant, signal.SIGSTOP)
+        time.sleep(0.6)
+        os.kill(plant, signal.SIGCONT)
+        time.sleep(1.0)
+        pace.append(bench_graph.plant_pace(g))
+    return lat, dict(types), pace
 
 
 def test_every_estimate_and_command_of_the_running_graph_is_attributed(running_graph):
-    lat, _ = running_graph
+    lat, _, _ = running_graph
     assert set(lat.unmatched.values()) == {0}, lat.unmatched
     assert 30 <= len(lat.command_from_stamp) <= 50            # 20 Hz for 2 s
     assert 80 <= len(lat.from_stamp['ekf']) <= 120            # 50 Hz
@@ -129,6 +139,15 @@ def test_every_estimate_and_command_of_the_running_graph_is_attributed(running_g
 
 
 def test_cmd_vel_stays_a_twist_and_the_stamped_copy_is_a_twist_stamped(running_graph):
-    _, types = running_graph
+    _, types, _ = running_graph
     assert types['/cmd_vel'] == 'geometry_msgs/Twist'
     assert types[bench_graph.STAMPED_TOPIC] == 'geometry_msgs/TwistStamped'
+
+
+def test_the_plant_counts_how_far_it_fell_behind_its_pace_and_the_bench_reports_it(running_graph):
+    _, _, (before, after) = running_graph
+    assert after['resets'] >= before['resets'] + 1
+    assert after['behind'] - before['behind'] >= 0.5           # stopped for 0.6 s
+    figure = bench_graph._pace_figure(before, after)
+    assert figure.samples == [after['behind']]
+    assert f'{after["resets"] - before["resets"]} of them during the latency window' in figure.note

@@ -450,6 +450,22 @@ def _latency_figures(lat: Latencies, duration: float) -> list:
     return figures
 
 
+def plant_pace(g: Graph) -> dict:
+    """The simulated plant's ``~pace``: how often it fell behind and how far (s), in all so far."""
+    pace = g.param('/plant/pace')
+    return pace if isinstance(pace, dict) else {'resets': 0, 'behind': 0.0}
+
+
+def _pace_figure(before: dict, after: dict) -> Figure:
+    """How far the plant's stamps trail the wall clock at the end: the 'sensor stamp ->' figures
+    include that offset (the shares after receipt, in their notes, do not)."""
+    during = after['resets'] - before['resets']
+    return Figure('Latency', 'simulated plant: behind its pace', 's', [after['behind']],
+                  note=f'fell behind {after["resets"]} times in the run, {during} of them during the '
+                       f'latency window ({after["behind"] - before["behind"]:.3f} s); the stamps trail '
+                       f'the wall clock by this much, which the stamp -> received figures include')
+
+
 def _p50_p99(values: list) -> str:
     if not values:
         return '-'
@@ -477,10 +493,12 @@ def bench_ros_graph(nodes_duration: float, latency_duration: float) -> tuple[lis
         g.wait_driving()
         time.sleep(SETTLE)
         usage, rates, elapsed = sample_nodes(g, nodes_duration)
+        pace_before = plant_pace(g)
         lat = record_latencies(g, latency_duration)
+        pace = _pace_figure(pace_before, plant_pace(g))
         over = g.run_over()
         if over:
             raise RuntimeError(f'the run ended ({over}) before the measurement did: the path is '
                                f'too short')
     figures, ratios = _node_figures(usage, rates, elapsed)
-    return figures + _latency_figures(lat, latency_duration), ratios
+    return figures + _latency_figures(lat, latency_duration) + [pace], ratios

@@ -165,8 +165,9 @@ class EstimatorNode:
         self.watchdog.start()
         self._reporter.start()
         rospy.on_shutdown(self._summary)
-        rospy.loginfo(f'{self.name} estimator{" (compiled)" if self._rates_only else ""} publishing {rospy.resolve_name(self.pose_topic)}'
-                      f'{" and TF " + self.frames.odom + " -> " + self.frames.base_link if self.tf else ""}')
+        rospy.loginfo(f'{self.name} estimator publishing {rospy.resolve_name(self.pose_topic)}'
+                      f'{" and TF " + self.frames.odom + " -> " + self.frames.base_link if self.tf else ""}'
+                      f'{" (the compiled pipeline)" if self._rates_only else ""}')
 
     def _watch(self, stream: str, topic: str, data_class, callback, queue_size: int, config,
                check: str, **monitor_options) -> None:

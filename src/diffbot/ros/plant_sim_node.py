@@ -28,7 +28,10 @@ the simulator runs in steps of 1 / loop_rate simulated seconds, paced to real_ti
 simulated seconds per wall second. Under use_sim_time the ROS time is clock_start + the
 simulated time and is published on /clock (faster than real time is allowed); otherwise the ROS
 time is the wall clock at start-up + the simulated time (real_time_factor must be 1). If the
-machine cannot keep the pace, simulated time slows down rather than jumping.
+machine cannot keep the pace, simulated time slows down rather than jumping: each time the loop
+is more than MAX_LAG behind, the pace starts again from the present, it says so in the log, and
+``~pace`` counts it ({resets: how many times, behind: s of wall time dropped in all}: on the wall
+clock the stamps trail the present by that much from then on; the bench reads it).
 """
 from __future__ import annotations
 
@@ -84,6 +87,8 @@ class PlantSimNode:
         self._lock = threading.Lock()
         self._now = 0.0                                  # simulated time, s
         self._last_wheels: Optional[WheelAngles] = None
+        self.pace = {'resets': 0, 'behind': 0.0}        # falls behind the pace (``_fell_behind``)
+        rospy.set_param('~pace', self.pace)
         q = self.config.queue_size
         topics = ros.topics
         self.clock_pub = publisher('/clock', Clock, queue_size=q) if self.use_sim_time else None
@@ -125,10 +130,19 @@ class PlantSimNode:
                 time.sleep(-lag)
             elif lag > MAX_LAG:                 # fell behind: slow simulated time down instead
                 wall0, sim0 = time.monotonic(), t
+                self._fell_behind(lag)
             try:
                 self._step(t)
             except rospy.ROSException:          # publishing while shutting down
                 break
+
+    def _fell_behind(self, lag: float) -> None:
+        self.pace['resets'] += 1
+        self.pace['behind'] += lag
+        rospy.set_param('~pace', self.pace)
+        rospy.logwarn_throttle(10.0, f'simulated plant: {lag:.3f} s behind its pace (the machine is too '
+                                     f'busy); simulated time slowed down, {self.pace["behind"]:.3f} s '
+                                     f'in all ({self.pace["resets"]} times)')
 
     def _step(self, t: float) -> None:
         """Apply the setpoint over (now, t], advance the simulator, publish."""
