@@ -12,9 +12,9 @@
      record:=true bag:=FILE          rosbag record of the plant's topics and both estimates
      sim:=true                       the plant is simulated: use /clock (use_sim_time)
      exit_when_done:=true            end the whole launch once the trajectory is done
-     compiled:=false                 the EKF node runs its classes instead of the compiled
-                                     pipeline (the same estimates; default: config/ros.yaml
-                                     estimator.compiled)
+     compiled:=false                 the estimator nodes run their classes instead of the
+                                     compiled pipeline (the same estimates; default:
+                                     config/ros.yaml estimator.compiled)
      cmd_vel_stamped:=false          do not also publish each computed command on
                                      /robot_controller/cmd_vel_stamped (geometry_msgs/
                                      TwistStamped, stamped with its estimate's stamp)
@@ -50,6 +50,7 @@
     <node name="dead_reckoning" pkg="diffbot" type="estimator" output="screen" required="true">
       <param name="estimator" value="dead_reckoning"/>
       <param name="publish_tf" value="$(eval estimator == 'dead_reckoning')"/>
+      <param name="compiled" value="$(arg compiled)" unless="$(eval compiled == '')"/>
     </node>
     <node name="ekf" pkg="diffbot" type="estimator" output="screen" required="true">
       <param name="estimator" value="$(arg ekf)"/>

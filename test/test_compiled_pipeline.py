@@ -55,30 +55,38 @@ def assert_same_counts(compiled, pipeline):
     assert fields(compiled.latest()) == fields(pipeline.latest())
 
 
+ESTIMATORS = ('ekf', 'dead_reckoning')
+
+
+@pytest.mark.parametrize('name', ESTIMATORS)
 @pytest.mark.parametrize('bag', BAGS, ids=lambda p: p.stem)
-def test_the_compiled_pipeline_equals_the_pipeline_on_every_recorded_bag(bag):
+def test_the_compiled_pipeline_equals_the_pipeline_on_every_recorded_bag(bag, name):
     items = readings(bag)
-    pipeline = make_pipeline('ekf')
+    pipeline = make_pipeline(name)
     expected = feed_ordered(pipeline, items)
-    compiled = CompiledPipeline(make_pipeline('ekf'))
+    compiled = CompiledPipeline(make_pipeline(name))
     assert feed_ordered(compiled, items, rates=True) == expected
     assert len(expected) > 100
     assert_same_counts(compiled, pipeline)
 
 
-def test_the_compiled_pipeline_equals_the_pipeline_on_bad_readings_in_bag_order(bad_readings_bag):
+@pytest.mark.parametrize('name, reasons', [
+    ('ekf', ('clock/jumped_back', 'gyro/late', 'wheels/jump_or_stamp', 'wheels/stamp', 'imu/non_finite',
+             'imu/out_of_range', 'command/non_finite', 'command/out_of_range')),
+    ('dead_reckoning', ('clock/jumped_back', 'wheels/jump_or_stamp', 'wheels/stamp', 'imu/out_of_range'))])
+def test_the_compiled_pipeline_equals_the_pipeline_on_bad_readings_in_bag_order(bad_readings_bag, name, reasons):
     """Without the ordering the pipeline meets late readings and clock jumps; the compiled one
     is fed in batches of random sizes (its state carried between calls), with ImuSample and
     ImuRates alike."""
     items = readings(bad_readings_bag)
-    pipeline = make_pipeline('ekf')
+    pipeline = make_pipeline(name)
     expected = []
     for kind, reading in items:
         if kind == 'mount':
             pipeline.mount = ImuMount.from_quaternion(reading)
         else:
             expected += [fields(e) for e in pipeline.feed([(kind, reading)])]
-    compiled = CompiledPipeline(make_pipeline('ekf'))
+    compiled = CompiledPipeline(make_pipeline(name))
     rng, got, batch = random.Random(4), [], []
     for k, (kind, reading) in enumerate(items + [('end', None)]):
         if kind in ('mount', 'end') or rng.random() < 0.3:
@@ -90,17 +98,19 @@ def test_the_compiled_pipeline_equals_the_pipeline_on_bad_readings_in_bag_order(
             batch.append((kind, as_rates(reading) if kind == 'imu' and k % 2 else reading))
     assert got == expected
     assert_same_counts(compiled, pipeline)
-    for reason in ('clock/jumped_back', 'gyro/late', 'wheels/jump_or_stamp', 'wheels/stamp', 'imu/non_finite',
-                   'imu/out_of_range', 'command/non_finite', 'command/out_of_range'):
+    for reason in reasons:
         assert compiled.rejections[reason] > 0, reason
 
 
-def test_one_reading_at_a_time_and_other_settings(bad_readings_bag):
+@pytest.mark.parametrize('name', ESTIMATORS)
+def test_one_reading_at_a_time_and_other_settings(bad_readings_bag, name):
     config = load_estimation_config()
     config = replace(config, ekf=replace(config.ekf, use_commands=False, use_gyro_bias=False),
-                     sensors=replace(config.sensors, encoders=replace(config.sensors.encoders, fuse=('v', 'omega'))))
+                     sensors=replace(config.sensors, encoders=replace(config.sensors.encoders, fuse=('v', 'omega'))),
+                     dead_reckoning=replace(config.dead_reckoning, track_width_multiplier=1.08,
+                                            left_variance_per_metre=3e-4))
     items = [(k, r) for k, r in readings(bad_readings_bag) if k != 'mount']
-    pipeline, compiled = make_pipeline('ekf', config=config), CompiledPipeline(make_pipeline('ekf', config=config))
+    pipeline, compiled = make_pipeline(name, config=config), CompiledPipeline(make_pipeline(name, config=config))
     for kind, reading in items:
         if kind == 'cmd_vel':
             assert pipeline.command(reading) is compiled.command(reading) is None
@@ -143,7 +153,7 @@ def test_what_it_does_not_take():
     config = load_estimation_config()
     yaw = replace(config, sensors=replace(config.sensors, imu_orientation=replace(
         config.sensors.imu_orientation, fuse=('yaw',))))
-    for pipeline in (make_pipeline('ekf_paper'), make_pipeline('dead_reckoning'), make_pipeline('ekf', config=yaw)):
+    for pipeline in (make_pipeline('ekf_paper'), make_pipeline('ekf', config=yaw)):
         assert not supports(pipeline)
         with pytest.raises(ValueError, match='compiled pipeline takes'):
             CompiledPipeline(pipeline)

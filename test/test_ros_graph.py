@@ -40,13 +40,13 @@ def wall_timeout(trajectory):
     return 40.0 + 2.0 * (trajectory.duration + 10.0) / RTF
 
 
-def run_sim(tmp, estimator='ekf', controller='lqr'):
+def run_sim(tmp, estimator='ekf', controller='lqr', **args):
     trajectory = load_trajectory('paper')
     bag = tmp / 'run.bag'
     with ros_graph(tmp) as env:
         launch_and_wait('sim.launch', {'estimator': estimator, 'controller': controller,
                                        'real_time_factor': RTF, 'record': True, 'bag': bag,
-                                       'exit_when_done': True},
+                                       'exit_when_done': True, **args},
                         env, tmp / 'launch.log', wall_timeout(trajectory))
     run = read_run(bag)
     metrics = tracking_metrics(trajectory, to_world(trajectory.start_pose(), run.truth))
@@ -60,10 +60,21 @@ def ekf_lqr(tmp_path_factory):
 
 
 def test_lqr_on_the_ekf_completes_the_paper_trajectory(ekf_lqr):
-    _, run, metrics = ekf_lqr
+    bag, run, metrics = ekf_lqr
     assert run.end_reason == 'goal_reached'
     assert metrics.goal_distance <= 0.05
     assert metrics.rms_cross_track < 0.02
+    assert pipelines(bag.parent / 'launch.log') == {'ekf': 'compiled', 'dead_reckoning': 'compiled'}
+
+
+def pipelines(launch_log) -> dict:
+    """Which pipeline each estimator node said at start it runs: 'compiled' or 'classes'."""
+    said = {}
+    for line in launch_log.read_text(errors='replace').splitlines():
+        match = re.search(r'\]: (\w+) estimator publishing', line)
+        if match:
+            said[match.group(1)] = 'compiled' if '(the compiled pipeline)' in line else 'classes'
+    return said
 
 
 def node_summary(launch_log, estimator):
@@ -127,8 +138,10 @@ def test_lqr_on_dead_reckoning_is_off_by_no_more_than_the_tyre_scrub_drift(tmp_p
     assert metrics.rms_cross_track <= np.sqrt(np.mean(drift ** 2)) + 0.02
 
 
-def test_pid_on_the_ekf_completes_the_paper_trajectory(tmp_path):
-    _, run, metrics = run_sim(tmp_path, controller='pid')
+def test_pid_on_the_ekf_completes_the_paper_trajectory_with_the_estimators_classes(tmp_path):
+    """compiled:=false: both estimator nodes feed their readings through the classes."""
+    _, run, metrics = run_sim(tmp_path, controller='pid', compiled=False)
     assert run.end_reason == 'goal_reached'
     assert metrics.goal_distance <= 0.05
     assert metrics.rms_cross_track < 0.03
+    assert pipelines(tmp_path / 'launch.log') == {'ekf': 'classes', 'dead_reckoning': 'classes'}

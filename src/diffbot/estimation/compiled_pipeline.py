@@ -1,4 +1,4 @@
-"""The EKF's pipeline with its per-reading work compiled: what the EKF node runs.
+"""An estimator's pipeline with its per-reading work compiled: what the estimator nodes run.
 
 A ``Pipeline`` spends some twenty Python calls on each reading (the door, the wheel tracker, the
 sensor models, the mount, the filter's time handling), tens of microseconds, several times the
@@ -9,7 +9,7 @@ tracker's) stays between calls. The Pipeline it is made from is the reference:
 test/test_compiled_pipeline.py holds the two to the same floats.
 
 It takes what ekf_batch takes (``supports``): the EKF fusing the encoders and the gyro, without
-the IMU's absolute yaw and without odometry. One difference from the Pipeline: a measurement
+the IMU's absolute yaw, and dead reckoning, both without odometry. One difference from the Pipeline: a measurement
 that is not finite (which the door's checks leave no way to, short of overflow) is counted as
 its source's ``numeric`` rejection, where the Pipeline's Measurement raises.
 """
@@ -37,8 +37,8 @@ _DOOR_REASONS = ekf_batch.REASONS[:ekf_batch.ENCODERS_LATE]   # the Pipeline's o
 
 
 def supports(pipeline: Pipeline) -> bool:
-    """Whether a CompiledPipeline can stand in for ``pipeline`` (the EKF's, as ekf_batch takes it)."""
-    return ekf_batch.supports(pipeline) and ekf_batch.setup(pipeline).estimator == ekf_batch.EKF
+    """Whether a CompiledPipeline can stand in for ``pipeline`` (as ekf_batch takes it)."""
+    return ekf_batch.supports(pipeline)
 
 
 def imu_row(reading) -> tuple:
@@ -50,7 +50,7 @@ def imu_row(reading) -> tuple:
 
 
 class CompiledPipeline:
-    """A Pipeline of the EKF (``supports``) whose readings go through the compiled kernel.
+    """A Pipeline (``supports``) whose readings go through the compiled kernel.
 
     feed([(kind, reading), ...]) with kind 'wheels' (WheelAngles), 'imu' (ImuRates or
     ImuSample) and 'cmd_vel' (BodyTwist) returns the estimates, as Pipeline.feed; so do
@@ -61,11 +61,12 @@ class CompiledPipeline:
     def __init__(self, pipeline: Pipeline):
         if not supports(pipeline):
             raise ValueError(f'the compiled pipeline takes the EKF fusing encoders and gyro alone, '
-                             f'not {pipeline.name} as configured')
+                             f'or dead reckoning, not {pipeline.name} as configured')
         self.name = pipeline.name
         setup = ekf_batch.setup(pipeline)
         self._setup = tuple(setup)
-        self._turn_track_width = pipeline.estimator.filter.turn_track_width
+        self._dead_reckoning = setup.estimator == ekf_batch.DEAD_RECKONING
+        self._turn_track_width = 0.0 if self._dead_reckoning else pipeline.estimator.filter.turn_track_width
         self._n = setup.x0.size
         self._x, self._P = setup.x0.copy(), setup.P0.copy()
         self._state = ekf_batch.initial_state(setup)
@@ -118,10 +119,16 @@ class CompiledPipeline:
         return [self._estimate(e) for e in estimates[:n] if due is None or due(e[0])]
 
     def _estimate(self, row: np.ndarray) -> Estimate:
-        """The Estimate of a kernel's row (t, x, P flattened)."""
+        """The Estimate of a kernel's full row (t, x, P flattened; dead reckoning's twist)."""
         n = self._n
-        return estimate_from_state(row[0], row[1:1 + n], row[1 + n:].reshape(n, n), self._turn_track_width,
-                                   self.name)
+        k = 1 + n + n * n
+        P = row[1 + n:k].reshape(n, n)
+        if self._dead_reckoning:                 # DeadReckoning.estimate
+            t, x, y, theta = row[:4].tolist()
+            v, omega = row[k:k + 2].tolist()
+            return Estimate(stamp=t, x=x, y=y, theta=theta, v=v, omega=omega, pose_cov=P.copy(),
+                            twist_cov=row[k + 2:k + 6].reshape(2, 2).copy(), source=self.name)
+        return estimate_from_state(float(row[0]), row[1:1 + n], P, self._turn_track_width, self.name)
 
     def wheels(self, angles: WheelAngles) -> Optional[Estimate]:
         return self._one('wheels', angles)

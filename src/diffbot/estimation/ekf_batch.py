@@ -1,5 +1,5 @@
 """The EKF's and dead reckoning's pipelines over a whole recording at once, compiled with numba
-(the offline replay).
+(the offline replay); the estimator nodes run the same kernel batch by batch (compiled_pipeline).
 
 Per reading, ``Pipeline`` (the door's checks, the wheel tracker), ``FilterFusion`` and
 ``SensorModels`` (readings to measurements) and ``Ekf`` (time, late and reset handling) cost
@@ -51,6 +51,10 @@ assert (ekf_math.SINGULAR, ekf_math.GATED, ekf_math.NUMERIC) == (1, 2, 3)
 
 #: Columns of the estimates ``run`` returns (replay.EstimateTrack's).
 ESTIMATE_COLUMNS = ('t', 'x', 'y', 'theta', 'var_x', 'var_y', 'var_theta')
+
+#: Dead reckoning's full rows (``_run``'s ``full``) add the twist of the motion after t, x, P:
+#: v, omega and its covariance (DeadReckoning.on_wheel_motion's).
+TWIST_COLUMNS = 6
 
 #: The kernel's running state besides x and P, the entries of its ``state`` array (booleans as
 #: 0 or 1): where a call leaves off, the next goes on (the compiled pipeline of the nodes).
@@ -217,7 +221,8 @@ def _measure(values, variances, positions, fallback):
 @njit(cache=True)
 def _run(order, code, row, wheels, imu, commands, mounts, setup_fields, x, P, state, counts, full, stop):
     """Feed the items ``order`` from the state (x, P, state, counts: updated in place) on; the
-    estimates (rows of ESTIMATE_COLUMNS, or with ``full`` of t, x, P flattened), how many, and
+    estimates (rows of ESTIMATE_COLUMNS, or with ``full`` of t, x, P flattened, and for dead
+    reckoning the TWIST_COLUMNS), how many, and
     the position in ``order`` of a reading whose measurement is not finite (-1: none). With
     ``stop`` that reading ends the call (the classes would raise); without, it is counted as
     its source's numeric rejection and the call goes on. setup_fields: tuple(Setup) (numba
@@ -230,7 +235,8 @@ def _run(order, code, row, wheels, imu, commands, mounts, setup_fields, x, P, st
     has_ref, ref_stamp, ref_left, ref_right = state[9] != 0.0, state[10], state[11], state[12]   # WheelMotionTracker._ref
     consecutive = int(state[13])
     still = int(state[14])                             # SensorModels._still_readings
-    estimates = np.empty((order.size, 1 + x.size + x.size * x.size if full else 7))
+    width = 1 + x.size + x.size * x.size + (TWIST_COLUMNS if s.estimator == DEAD_RECKONING else 0)
+    estimates = np.empty((order.size, width if full else 7))
     n_estimates = 0
     stopped_at = -1
     gyro_position = np.zeros(1, np.int64)
@@ -305,6 +311,10 @@ def _run(order, code, row, wheels, imu, commands, mounts, setup_fields, x, P, st
                 move(x, P, ds, dth, Q_arc)
                 has_t, t = True, stamp
                 n_estimates = _record(estimates, n_estimates, t, x, P, full)
+                if full:                               # the motion's twist, as the class keeps it
+                    e, k = estimates[n_estimates - 1], 1 + x.size + x.size * x.size
+                    e[k], e[k + 1] = ds / dt, dth / dt
+                    e[k + 2:k + 6] = (Q_arc / (dt * dt)).ravel()
                 continue
             # SensorModels.encoders
             half_count = 0.5 * s.metres_per_count
@@ -372,7 +382,7 @@ def _record(estimates, n_estimates, t, x, P, full):
         n = x.size
         e[0] = t
         e[1:1 + n] = x
-        e[1 + n:] = P.ravel()
+        e[1 + n:1 + n + n * n] = P.ravel()
     else:
         e[0], e[1], e[2], e[3], e[4], e[5], e[6] = t, x[0], x[1], x[2], P[0, 0], P[1, 1], P[2, 2]
     return n_estimates + 1

@@ -11,9 +11,9 @@ broadcast odom -> base_link; exactly one estimator of a graph does). For another
 yaw), ``~imu_mount`` ('' the configured mount, 'tf' base_link -> the IMU messages' frame from
 /tf_static, or "YAW PITCH ROLL" in radians), ``~odom_combined_topic`` (robot_pose_ekf's
 geometry_msgs/PoseWithCovarianceStamped output; '' off), ``~compiled`` (bool, default
-config/ros.yaml's ``estimator.compiled``: the EKF's per-reading steps compiled,
+config/ros.yaml's ``estimator.compiled``: the per-reading steps compiled,
 diffbot.estimation.compiled_pipeline, the same estimates; it takes the EKF without the IMU's
-absolute yaw and without odometry, other configurations run the classes).
+absolute yaw and dead reckoning, both without odometry; other configurations run the classes).
 Subscribes: joint_states (sensor_msgs/JointState), imu (sensor_msgs/Imu; both taken as bytes,
 rospy.AnyMsg, and decoded by diffbot.ros.convert: a publisher of another type is rejected and
 counted, 'wrong_type'), cmd_vel

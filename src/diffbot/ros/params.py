@@ -114,7 +114,7 @@ class EstimatorConfig:
     the 6x6 covariances. queue_size: of the sensor subscribers (deep enough for 250 Hz IMU
     bursts) and of the publishers. (How long a reading waits for the other sensor topics, to
     be fed in stamp order, is ``reorder_wait`` of config/estimation.yaml: the replay uses it too.)
-    compiled: run the EKF's per-reading steps compiled (diffbot.estimation.compiled_pipeline:
+    compiled: run the estimators' per-reading steps compiled (diffbot.estimation.compiled_pipeline:
     the same estimates for less CPU) where it takes the configuration; false: the classes.
     """
     publish_rate: float = 50.0
