@@ -65,6 +65,7 @@ class PaperEkf:
         self.u = np.zeros(2)
         self._enc: Optional[np.ndarray] = None
         self._gyro: Optional[float] = None
+        self._estimate: Optional[Estimate] = None    # of the present x, P, t (made when asked)
 
     def set_command(self, cmd: BodyTwist) -> None:
         """u of eq 7: commanded (v_r, v_l)."""
@@ -75,6 +76,7 @@ class PaperEkf:
         """Keep the latest encoder speeds and gyro rate; run every fixed-period step that is due."""
         if self.t is None:
             self.t = m.stamp
+            self._estimate = None
         if m.stamp < self.t - 1.0:
             self.resets += 1
             self.reset(m.stamp)
@@ -111,6 +113,7 @@ class PaperEkf:
             H = np.array([[0, 0, 0, g, -g]])
             self._correct(H, np.array([self._gyro]), np.array([[c.gyro_variance]]))
         self.t += dt
+        self._estimate = None
 
     def _correct(self, H, z, R) -> None:
         S = H @ self.P @ H.T + R
@@ -119,8 +122,13 @@ class PaperEkf:
         self.P = (np.eye(5) - K @ H) @ self.P
 
     def estimate(self) -> Estimate:
-        x = self.x
-        v, omega = body_from_wheels(x[3], x[4], self.geometry.track_width)
-        return Estimate(stamp=self.t if self.t is not None else 0.0, x=float(x[0]), y=float(x[1]),
-                        theta=float(x[2] + COURSE_FRAME_OFFSET), v=float(v), omega=float(omega),
-                        pose_cov=self.P[:3, :3].copy(), source=self.name)
+        """The estimate of the present state; between the fixed-period steps, the same one
+        (most readings only store their values: the state moves at the steps)."""
+        if self._estimate is None:
+            x = self.x
+            v, omega = body_from_wheels(x[3], x[4], self.geometry.track_width)
+            self._estimate = Estimate(
+                stamp=self.t if self.t is not None else 0.0, x=float(x[0]), y=float(x[1]),
+                theta=float(x[2] + COURSE_FRAME_OFFSET), v=float(v), omega=float(omega),
+                pose_cov=self.P[:3, :3].copy(), source=self.name)
+        return self._estimate
