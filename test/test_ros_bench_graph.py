@@ -123,7 +123,9 @@ def running_graph():
         os.kill(plant, signal.SIGSTOP)
         time.sleep(0.6)
         os.kill(plant, signal.SIGCONT)
-        time.sleep(1.0)
+        deadline = time.monotonic() + 10.0           # its next step sets ~pace (a loaded machine)
+        while bench_graph.plant_pace(g) == pace[0] and time.monotonic() < deadline:
+            time.sleep(0.1)
         pace.append(bench_graph.plant_pace(g))
     return lat, dict(types), pace
 
