@@ -84,6 +84,10 @@ class ImuRates(NamedTuple):
     cov: tuple
 
 
+#: ImuRates.cov of a sensor that gave no covariance.
+NO_RATE_COVARIANCE = (float('nan'),) * 9
+
+
 @dataclass(frozen=True)
 class YawReading:
     """What a planar estimator takes from an IMU, already in base_link.

@@ -15,7 +15,6 @@ its source's ``numeric`` rejection, where the Pipeline's Measurement raises.
 """
 from __future__ import annotations
 
-import math
 from collections import Counter
 from typing import Optional
 
@@ -26,13 +25,11 @@ from diffbot.estimation.ekf import estimate_from_state
 from diffbot.estimation.imu_mount import ImuMount
 from diffbot.estimation.pipeline import InputStats, Pipeline
 from diffbot.replay_order import COMMAND, IMU, WHEELS
-from diffbot.types import BodyTwist, Estimate, ImuRates, ImuSample, WheelAngles
+from diffbot.types import NO_RATE_COVARIANCE, BodyTwist, Estimate, ImuRates, ImuSample, WheelAngles
 
-_NO_COV = (math.nan,) * 9
 _NO_MOUNTS = np.zeros((0, 3))
 _WIDTH = 13                    # columns of the IMU's row, the widest
 _BATCH = 64                    # readings a feed's buffers hold at first
-_ORDER = np.arange(4096)       # the readings' order (as given) and their rows (one each)
 _DOOR_REASONS = ekf_batch.REASONS[:ekf_batch.ENCODERS_LATE]   # the Pipeline's own; then its filter's
 
 
@@ -45,7 +42,7 @@ def imu_row(reading) -> tuple:
     """An ImuRates or ImuSample as a row of the kernel's IMU table (bag_decode.TABLE_COLUMNS['imu'])."""
     if isinstance(reading, ImuRates):
         return (reading.stamp,) + tuple(reading.rate) + tuple(reading.cov)
-    cov = _NO_COV if reading.angular_velocity_cov is None else tuple(np.ravel(reading.angular_velocity_cov).tolist())
+    cov = NO_RATE_COVARIANCE if reading.angular_velocity_cov is None else tuple(np.ravel(reading.angular_velocity_cov).tolist())
     return (reading.stamp,) + tuple(np.ravel(reading.angular_velocity).tolist()) + cov
 
 
@@ -109,7 +106,7 @@ class CompiledPipeline:
                 raise ValueError(f'the compiled pipeline takes no {kind!r} readings')
         # one table serves as the wheels', the IMU's and the commands' (the kernel reads each
         # kind's columns of its row)
-        order = _ORDER[:k] if k <= len(_ORDER) else np.arange(k)     # as given; reading i in row i
+        order = np.arange(k)                     # as given; reading i in row i
         estimates, n, _ = ekf_batch._run(
             order, codes, order, rows, rows, rows, _NO_MOUNTS, self._setup, self._x, self._P, self._state,
             self._counts, True, False)

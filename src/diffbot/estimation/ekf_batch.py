@@ -222,10 +222,10 @@ def _measure(values, variances, positions, fallback):
 def _run(order, code, row, wheels, imu, commands, mounts, setup_fields, x, P, state, counts, full, stop):
     """Feed the items ``order`` from the state (x, P, state, counts: updated in place) on; the
     estimates (rows of ESTIMATE_COLUMNS, or with ``full`` of t, x, P flattened, and for dead
-    reckoning the TWIST_COLUMNS), how many, and
-    the position in ``order`` of a reading whose measurement is not finite (-1: none). With
-    ``stop`` that reading ends the call (the classes would raise); without, it is counted as
-    its source's numeric rejection and the call goes on. setup_fields: tuple(Setup) (numba
+    reckoning the TWIST_COLUMNS), how many, and with ``stop`` the position in ``order`` of a
+    reading whose measurement is not finite, where the call ended (the classes would raise;
+    -1: none). Without ``stop`` such a reading is counted as its source's numeric rejection
+    and the call goes on. setup_fields: tuple(Setup) (numba
     takes a plain tuple in a third of a NamedTuple's time: 2.7 against 7 us a call)."""
     s = Setup(*setup_fields)
     has_t, t = state[0] != 0.0, state[1]               # Ekf.t (None: has_t False)
@@ -345,8 +345,6 @@ def _run(order, code, row, wheels, imu, commands, mounts, setup_fields, x, P, st
             if stop:
                 stopped_at = i
                 break
-            if stopped_at < 0:
-                stopped_at = i
             counts[late + ekf_math.NUMERIC] += 1
             continue
         # Ekf.update: _advance_to, then fuse

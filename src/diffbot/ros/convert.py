@@ -33,7 +33,8 @@ from sensor_msgs.msg import Imu, JointState
 from diffbot import bag_decode
 from diffbot.bagio import yaw_from_quaternion
 from diffbot.trajectory import ReferencePoint, ReferenceSamples, TrackingError
-from diffbot.types import BodyTwist, Estimate, GroundTruth, ImuRates, ImuSample, Pose2D, WheelAngles
+from diffbot.types import (NO_RATE_COVARIANCE, BodyTwist, Estimate, GroundTruth, ImuRates, ImuSample, Pose2D,
+                           WheelAngles)
 
 LEFT_WHEEL_JOINT = 'left_wheel_joint'
 RIGHT_WHEEL_JOINT = 'right_wheel_joint'
@@ -41,8 +42,6 @@ RIGHT_WHEEL_JOINT = 'right_wheel_joint'
 #: Indices of x, y and yaw in a 6x6 pose covariance; of vx and wz in a twist covariance.
 POSE_INDICES = (0, 1, 5)
 TWIST_INDICES = (0, 5)
-
-_NO_COV = (math.nan,) * 9      # ImuRates.cov of a sensor that gave none
 
 #: Variance given to z, roll, pitch (and vy, vz, wx, wy) of a planar robot: m^2 or rad^2.
 PLANAR_VARIANCE = 1e-9
@@ -167,7 +166,7 @@ def _check_rate(rate_cov: Sequence[float]) -> None:
 def _imu_rates(stamp: float, rate: Sequence[float], rate_cov: Sequence[float]) -> ImuRates:
     """The angular velocity fields of one sensor_msgs/Imu -> ImuRates (rejected as _imu_sample)."""
     _check_rate(rate_cov)
-    return ImuRates(stamp, tuple(rate), tuple(rate_cov) if any(rate_cov) else _NO_COV)   # as _cov3_from_msg
+    return ImuRates(stamp, tuple(rate), tuple(rate_cov) if any(rate_cov) else NO_RATE_COVARIANCE)   # as _cov3_from_msg
 
 
 def _imu_sample(stamp: float, orientation: Sequence[float], orientation_cov: Sequence[float],

@@ -111,7 +111,7 @@ class EstimatorNode:
         if params.private('compiled', self.config.compiled, bool) and not odom_topic and \
                 compiled_pipeline.supports(self.pipeline):
             self.pipeline = compiled_pipeline.CompiledPipeline(self.pipeline)
-        self._rates_only = isinstance(self.pipeline, compiled_pipeline.CompiledPipeline)   # IMU as ImuRates
+        self.compiled = isinstance(self.pipeline, compiled_pipeline.CompiledPipeline)   # it takes ImuRates
         self.reorder_wait = estimation.reorder_wait
         self.clock_jump_back = estimation.ekf.clock_jump_back
         # ROS time, s: rospy.get_time's value, without its Time object off simulated time
@@ -167,7 +167,7 @@ class EstimatorNode:
         rospy.on_shutdown(self._summary)
         rospy.loginfo(f'{self.name} estimator publishing {rospy.resolve_name(self.pose_topic)}'
                       f'{" and TF " + self.frames.odom + " -> " + self.frames.base_link if self.tf else ""}'
-                      f'{" (the compiled pipeline)" if self._rates_only else ""}')
+                      f'{" (the compiled pipeline)" if self.compiled else ""}')
 
     def _watch(self, stream: str, topic: str, data_class, callback, queue_size: int, config,
                check: str, **monitor_options) -> None:
@@ -192,7 +192,7 @@ class EstimatorNode:
         now = self._now()
         monitor = self.monitors['imu']
         try:
-            imu = convert.imu_from_bytes(msg._buff, msg._connection_header.get('md5sum', ''), self._rates_only)
+            imu = convert.imu_from_bytes(msg._buff, msg._connection_header.get('md5sum', ''), self.compiled)
         except convert.RejectedMessage as exc:
             monitor.rejected(exc.reason, now)
             return self._reject('imu', exc)
