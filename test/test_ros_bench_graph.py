@@ -110,7 +110,8 @@ def test_match_takes_the_nearest_stamp_within_the_tolerance():
 @pytest.fixture(scope='module')
 def running_graph():
     """The bench's graph, driving, with the probe's latencies of 2 s; its topic types; the
-    plant's pace before and after it was stopped (SIGSTOP) for 0.6 s."""
+    plant's pace before and after it was stopped (SIGSTOP) for 0.6 s; the plant's CPU seconds
+    over 2 s after the master was stopped and the plant stopped for 0.6 s again."""
     ros_environment()
     with bench_graph.graph('test') as g:
         path = bench_graph.bench_trajectory(g.folder, 40.0)
@@ -127,11 +128,19 @@ def running_graph():
         while bench_graph.plant_pace(g) == pace[0] and time.monotonic() < deadline:
             time.sleep(0.1)
         pace.append(bench_graph.plant_pace(g))
-    return lat, dict(types), pace
+        g.core.stop()                                # the master gone, the plant falls behind again
+        os.kill(plant, signal.SIGSTOP)
+        time.sleep(0.6)
+        os.kill(plant, signal.SIGCONT)
+        time.sleep(1.0)
+        cpu = bench_graph.cpu_seconds(plant)
+        time.sleep(2.0)
+        loop_cpu = bench_graph.cpu_seconds(plant) - cpu   # its loop steps the simulator (10-15 % of a core)
+    return lat, dict(types), pace, loop_cpu
 
 
 def test_every_estimate_and_command_of_the_running_graph_is_attributed(running_graph):
-    lat, _, _ = running_graph
+    lat, _, _, _ = running_graph
     assert set(lat.unmatched.values()) == {0}, lat.unmatched
     assert 30 <= len(lat.command_from_stamp) <= 50            # 20 Hz for 2 s
     assert 80 <= len(lat.from_stamp['ekf']) <= 120            # 50 Hz
@@ -141,15 +150,22 @@ def test_every_estimate_and_command_of_the_running_graph_is_attributed(running_g
 
 
 def test_cmd_vel_stays_a_twist_and_the_stamped_copy_is_a_twist_stamped(running_graph):
-    _, types, _ = running_graph
+    _, types, _, _ = running_graph
     assert types['/cmd_vel'] == 'geometry_msgs/Twist'
     assert types[bench_graph.STAMPED_TOPIC] == 'geometry_msgs/TwistStamped'
 
 
 def test_the_plant_counts_how_far_it_fell_behind_its_pace_and_the_bench_reports_it(running_graph):
-    _, _, (before, after) = running_graph
+    _, _, (before, after), _ = running_graph
     assert after['resets'] >= before['resets'] + 1
     assert after['behind'] - before['behind'] >= 0.5           # stopped for 0.6 s
     figure = bench_graph._pace_figure(before, after)
     assert figure.samples == [after['behind']]
     assert f'{after["resets"] - before["resets"]} of them during the latency window' in figure.note
+
+
+def test_the_plant_goes_on_when_it_falls_behind_while_the_master_is_gone(running_graph):
+    """Counting a fall behind its pace must not make the plant's loop wait for the master, or end
+    with it: the loop still runs (and uses CPU) after the master stopped and it fell behind."""
+    *_, loop_cpu = running_graph
+    assert loop_cpu > 0.05, f'the plant used {loop_cpu:.3f} s of CPU in 2 s: its loop has stopped'

@@ -38,6 +38,7 @@ from __future__ import annotations
 import dataclasses
 import threading
 import time
+import xmlrpc.client
 from typing import Optional
 
 import rospy
@@ -89,6 +90,7 @@ class PlantSimNode:
         self._last_wheels: Optional[WheelAngles] = None
         self.pace = {'resets': 0, 'behind': 0.0}        # falls behind the pace (``_fell_behind``)
         rospy.set_param('~pace', self.pace)
+        self._pace_changed = threading.Event()
         q = self.config.queue_size
         topics = ros.topics
         self.clock_pub = publisher('/clock', Clock, queue_size=q) if self.use_sim_time else None
@@ -101,6 +103,7 @@ class PlantSimNode:
         rospy.on_shutdown(self.shutdown)
         self._thread = threading.Thread(target=self._run, name='plant-loop', daemon=True)
         self._thread.start()
+        threading.Thread(target=self._report_pace, name='pace', daemon=True).start()
         allowed = ', '.join(supervision.allow_list.publishers) or 'any node'
         rospy.loginfo(f'simulated plant: scenario {scenario.name!r}, seed {self.sim.seed}, start '
                       f'{self.start}, {self.config.real_time_factor:g}x real time'
@@ -137,12 +140,25 @@ class PlantSimNode:
                 break
 
     def _fell_behind(self, lag: float) -> None:
-        self.pace['resets'] += 1
-        self.pace['behind'] += lag
-        rospy.set_param('~pace', self.pace)
+        self.pace = {'resets': self.pace['resets'] + 1, 'behind': self.pace['behind'] + lag}
+        self._pace_changed.set()
         rospy.logwarn_throttle(10.0, f'simulated plant: {lag:.3f} s behind its pace (the machine is too '
                                      f'busy); simulated time slowed down, {self.pace["behind"]:.3f} s '
                                      f'in all ({self.pace["resets"]} times)')
+
+    def _report_pace(self) -> None:
+        """~pace to the parameter server, off the loop: the master may be slow or gone (it is
+        busiest when the plant falls behind), and the loop must neither wait for it nor end."""
+        while not rospy.is_shutdown():
+            if not self._pace_changed.wait(1.0):
+                continue
+            self._pace_changed.clear()
+            try:
+                rospy.set_param('~pace', self.pace)
+            except (OSError, xmlrpc.client.Error, rospy.ROSException) as exc:
+                rospy.logwarn_throttle(30.0, f'simulated plant: ~pace not set ({exc}); trying again')
+                self._pace_changed.set()
+                time.sleep(1.0)
 
     def _step(self, t: float) -> None:
         """Apply the setpoint over (now, t], advance the simulator, publish."""
