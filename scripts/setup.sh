@@ -66,15 +66,17 @@ build_workspace() {
 }
 
 compile_kernels() {
-  # numba compiles the EKF's and dead reckoning's arithmetic, the compiled replay and the
-  # simulator's physics on first use and caches them beside the source; doing it here keeps the
-  # first node or test from spending seconds on it (a no-op once cached).
+  # numba compiles the estimators' arithmetic (the EKF's, dead reckoning's, the paper filter's),
+  # the compiled replay and the simulator's physics on first use and caches them beside the
+  # source; doing it here keeps the first node or test from spending seconds on it (a no-op
+  # once cached).
   "$VENV/bin/python" -c "
 from diffbot import replay_order
-from diffbot.estimation import dead_reckoning, ekf_batch, ekf_math
+from diffbot.estimation import dead_reckoning, ekf_batch, ekf_math, ekf_paper
 from diffbot.sim import plant
 ekf_math.compile_all()
 dead_reckoning.compile_all()
+ekf_paper.compile_all()
 replay_order.compile_all()
 ekf_batch.compile_all()
 plant.compile_all()"

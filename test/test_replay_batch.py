@@ -3,7 +3,7 @@
 The classes (TopicInterleave, OrderedInput, Pipeline, Ekf) are the reference: the feeding order
 is held to them item for item on random streams, and whole replays are held to them estimate for
 estimate, bit for bit, with the same rejection counts, on the recorded bags and on a bag made of
-every kind of bad reading.
+every kind of bad reading; for the EKF, dead reckoning and the paper's filter.
 """
 import math
 from dataclasses import replace
@@ -88,10 +88,10 @@ def test_feed_order_is_the_interleave_then_the_stamp_order_item_for_item(stream)
 # --------------------------------------------------------------------------- whole replays
 def assert_same_replay(bag, estimators=('ekf',), kernel=None, **kwargs):
     """The compiled replay and the classes' give the same; kernel: the estimators expected to
-    go through the kernel (default: all but the paper's filter)."""
+    go through the kernel (default: all)."""
     compiled = run_replay(bag, list(estimators), **kwargs)
     classes = run_replay(bag, list(estimators), compiled=False, **kwargs)
-    kernel = set(estimators) - {'ekf_paper'} if kernel is None else set(kernel)
+    kernel = set(estimators) if kernel is None else set(kernel)
     assert set(compiled.compiled) == kernel and not classes.compiled
     for name in estimators:
         a, b = compiled.tracks[name].array(), classes.tracks[name].array()
@@ -104,7 +104,7 @@ def assert_same_replay(bag, estimators=('ekf',), kernel=None, **kwargs):
 
 @pytest.mark.parametrize('bag', sorted((ROOT / 'bags').glob('*.bag')), ids=lambda p: p.stem)
 def test_compiled_replay_equals_the_classes_on_every_recorded_bag(bag):
-    result = assert_same_replay(bag, ('ekf', 'dead_reckoning'))
+    result = assert_same_replay(bag, ('ekf', 'dead_reckoning', 'ekf_paper'))
     assert result.metrics['ekf']['estimates'] > 1000
 
 
@@ -120,7 +120,8 @@ def test_compiled_replay_equals_the_classes_on_a_bag_of_bad_readings(bad_reading
 
 @pytest.mark.parametrize('name, reasons', [
     ('ekf', ('clock/jumped_back', 'gyro/late', 'wheels/jump_or_stamp', 'wheels/stamp')),
-    ('dead_reckoning', ('clock/jumped_back', 'wheels/jump_or_stamp', 'wheels/stamp', 'imu/out_of_range'))])
+    ('dead_reckoning', ('clock/jumped_back', 'wheels/jump_or_stamp', 'wheels/stamp', 'imu/out_of_range')),
+    ('ekf_paper', ('clock/jumped_back', 'wheels/jump_or_stamp', 'wheels/stamp', 'imu/non_finite'))])
 def test_the_kernel_equals_a_pipeline_fed_the_same_items_in_bag_order(bad_readings_bag, name, reasons):
     """Without the ordering the pipeline meets stamps that go back: late readings, clock jumps."""
     items = [item for item in BagReader(bad_readings_bag) if item.kind != 'truth']
@@ -150,16 +151,18 @@ def test_compiled_replay_equals_the_classes_with_a_given_mount_and_other_setting
     config = load_estimation_config()
     config = replace(config, ekf=replace(config.ekf, use_commands=False, use_gyro_bias=False),
                      dead_reckoning=replace(config.dead_reckoning, track_width_multiplier=1.08,
-                                            left_variance_per_metre=3e-4))
-    assert_same_replay(bad_readings_bag, ('ekf', 'dead_reckoning'), config=config,
+                                            left_variance_per_metre=3e-4),
+                     ekf_paper=replace(config.ekf_paper, period=0.03, l=0.2, literal_eq12=False))
+    assert_same_replay(bad_readings_bag, ('ekf', 'dead_reckoning', 'ekf_paper'), config=config,
                        mount=ImuMount(MountConfig(roll=math.pi)))
 
 
-def test_compiled_replay_equals_the_classes_when_the_encoders_fuse_body_speeds(bad_readings_bag):
+@pytest.mark.parametrize('fuse', [('v', 'omega'), ('v_left', 'v', 'omega')])
+def test_compiled_replay_equals_the_classes_when_the_encoders_fuse_body_speeds(bad_readings_bag, fuse):
     config = load_estimation_config()
-    sensors = replace(config.sensors, encoders=replace(config.sensors.encoders, fuse=('v', 'omega')),
+    sensors = replace(config.sensors, encoders=replace(config.sensors.encoders, fuse=fuse),
                       gyro=SensorSettings(('yaw_rate',), (4e-4,), use_message_covariance=False))
-    assert_same_replay(bad_readings_bag, config=replace(config, sensors=sensors))
+    assert_same_replay(bad_readings_bag, ('ekf', 'ekf_paper'), config=replace(config, sensors=sensors))
 
 
 def test_an_ekf_fusing_absolute_yaw_goes_message_by_message_beside_the_compiled_ones():
@@ -171,13 +174,19 @@ def test_an_ekf_fusing_absolute_yaw_goes_message_by_message_beside_the_compiled_
                        kernel=('dead_reckoning',), config=replace(config, sensors=sensors))
 
 
-def test_the_paper_filter_and_the_ekf_fusing_absolute_yaw_are_left_to_the_classes():
+def test_what_the_kernel_leaves_to_the_classes():
+    """The IMU's absolute yaw, and a paper filter given one of the encoders' pairs alone (which
+    it counts as unsupported)."""
     config = load_estimation_config()
     sensors = replace(config.sensors, imu_orientation=replace(config.sensors.imu_orientation, fuse=('yaw',)))
+    for name in ('ekf', 'dead_reckoning', 'ekf_paper'):
+        assert ekf_batch.supports(make_pipeline(name, config=config)), name
     assert not ekf_batch.supports(make_pipeline('ekf', config=replace(config, sensors=sensors)))
-    assert ekf_batch.supports(make_pipeline('ekf', config=config))
-    assert ekf_batch.supports(make_pipeline('dead_reckoning', config=config))
-    assert not ekf_batch.supports(make_pipeline('ekf_paper', config=config))
+    assert not ekf_batch.supports(make_pipeline('ekf_paper', config=replace(config, sensors=sensors)))
+    for fuse, taken in ((('v',), False), (('v_right', 'omega'), False), (('v_left', 'v', 'omega'), True),
+                        (('v_right', 'v_left', 'omega'), True)):
+        sensors = replace(config.sensors, encoders=replace(config.sensors.encoders, fuse=fuse))
+        assert ekf_batch.supports(make_pipeline('ekf_paper', config=replace(config, sensors=sensors))) == taken, fuse
 
 
 def test_the_kernel_stops_where_a_measurement_would_be_refused():

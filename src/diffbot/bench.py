@@ -283,7 +283,7 @@ def bench_ekf(size: BenchSize) -> tuple[list, list]:
              'filterpy': run_filterpy}
     notes = {'ekf': "diffbot's EKF (6 states, Joseph form, gating)",
              'ekf_dense': 'the same model written densely as the original code (np.linalg.inv per update)',
-             'ekf_paper': "the paper's filter as its code ran it (5 states, eqs 8-12, inv per update)",
+             'ekf_paper': "the paper's filter as its code ran it (5 states, eqs 8-12, inv per update), its step compiled by numba",
              'filterpy': "filterpy's ExtendedKalmanFilter on diffbot's model (no gate)"}
     figures = {n: Figure('EKF step', f'{n}: predict + encoder update + gyro update', 'us', note=notes[n])
                for n in names}
@@ -380,6 +380,7 @@ def bench_replay(size: BenchSize, folder: Path) -> tuple[list, list]:
     ratios = [Ratio('replay ekf / generic read-only rate', target=0.5),
               Ratio('replay all / generic read-only rate', target=0.5),
               Ratio('replay ekf: times real time / 300', target=1.0),
+              Ratio('replay all: times real time / 300', target=1.0),
               Ratio(f'replay ekf / generic read-only rate, against 300x where the generic path reads '
                     f'{ISSUE_GENERIC_RATE:g}x (the issue\'s measurement)', target=300.0 / ISSUE_GENERIC_RATE)]
     jobs = {'generic': lambda: read_generic(path), 'reader': lambda: sum(1 for _ in BagReader(path)),
@@ -398,7 +399,8 @@ def bench_replay(size: BenchSize, folder: Path) -> tuple[list, list]:
         ratios[0].samples.append(per_s['ekf'] / per_s['generic'])
         ratios[1].samples.append(per_s['all'] / per_s['generic'])
         ratios[2].samples.append(duration * per_s['ekf'] / messages / 300.0)
-        ratios[3].samples.append(per_s['ekf'] / per_s['generic'])
+        ratios[3].samples.append(duration * per_s['all'] / messages / 300.0)
+        ratios[4].samples.append(per_s['ekf'] / per_s['generic'])
     return [f for k in rate for f in (rate[k], real[k])], ratios
 
 

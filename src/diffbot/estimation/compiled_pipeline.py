@@ -22,6 +22,7 @@ import numpy as np
 
 from diffbot.estimation import ekf_batch
 from diffbot.estimation.ekf import estimate_from_state
+from diffbot.estimation.ekf_paper import PaperEkf
 from diffbot.estimation.imu_mount import ImuMount
 from diffbot.estimation.pipeline import InputStats, Pipeline
 from diffbot.replay_order import COMMAND, IMU, WHEELS
@@ -34,8 +35,10 @@ _DOOR_REASONS = ekf_batch.REASONS[:ekf_batch.ENCODERS_LATE]   # the Pipeline's o
 
 
 def supports(pipeline: Pipeline) -> bool:
-    """Whether a CompiledPipeline can stand in for ``pipeline`` (as ekf_batch takes it)."""
-    return ekf_batch.supports(pipeline)
+    """Whether a CompiledPipeline can stand in for ``pipeline``: the EKF or dead reckoning as
+    ekf_batch takes them (the paper's filter, which the replay's kernel also takes, has no full
+    rows and runs through its classes in the nodes)."""
+    return ekf_batch.supports(pipeline) and not isinstance(getattr(pipeline.estimator, 'filter', None), PaperEkf)
 
 
 def imu_row(reading) -> tuple:

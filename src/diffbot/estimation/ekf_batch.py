@@ -1,18 +1,20 @@
-"""The EKF's and dead reckoning's pipelines over a whole recording at once, compiled with numba
-(the offline replay); the estimator nodes run the same kernel batch by batch (compiled_pipeline).
+"""The pipelines of the EKF, dead reckoning and the paper's filter over a whole recording at once,
+compiled with numba (the offline replay); the estimator nodes run the same kernel batch by batch
+(compiled_pipeline: the EKF and dead reckoning).
 
 Per reading, ``Pipeline`` (the door's checks, the wheel tracker), ``FilterFusion`` and
 ``SensorModels`` (readings to measurements) and ``Ekf`` (time, late and reset handling) cost
 tens of microseconds of Python, several times the filter's arithmetic. ``run`` does the same
 steps over the tables of a bag in the order the replay feeds it (replay_order.feed_order),
 calling the same compiled arithmetic (ekf_math.predict and ekf_math.fuse; dead_reckoning's
-wheel_arc and move) and the same formulas (encoder_variances, rotated_variance, the mount's z
+wheel_arc and move; ekf_paper.paper_step) and the same formulas (encoder_variances, rotated_variance, the mount's z
 row), with every number taken from a ``Pipeline`` built as usual. The classes are the
 reference: test/test_replay_batch.py holds the two to the same estimates and the same rejection
 counts.
 
 It takes the configurations the replay meets (``supports``): the EKF fusing encoders and the
-gyro, without the IMU's absolute yaw, and dead reckoning on wheel readings. A reading the
+gyro, without the IMU's absolute yaw, dead reckoning on wheel readings, and the paper's filter
+where the encoders give it both wheel speeds (or both body speeds). A reading the
 classes would refuse with an exception (a measurement that is not finite) stops it: ``run`` then
 returns None and the replay takes the classes' path.
 """
@@ -29,6 +31,8 @@ from diffbot.estimation.dead_reckoning import DeadReckoning, move, wheel_arc
 from diffbot.estimation.imu_mount import ImuMount, base_yaw_rate, rotated_variance
 from diffbot.estimation.pipeline import MAX_RATE, MAX_SPEED, FilterFusion, Pipeline
 from diffbot.estimation.ekf import Ekf
+from diffbot.estimation.ekf_paper import CLOCK_JUMP_BACK as PAPER_CLOCK_JUMP_BACK, COURSE_FRAME_OFFSET, PaperEkf, \
+    gyro_gain, paper_step
 from diffbot.estimation.sensors import encoder_variances
 from diffbot.kinematics import body_from_wheels, wheels_from_body
 from diffbot.replay_order import COMMAND, IMU, MOUNT, WHEELS
@@ -59,17 +63,19 @@ TWIST_COLUMNS = 6
 #: The kernel's running state besides x and P, the entries of its ``state`` array (booleans as
 #: 0 or 1): where a call leaves off, the next goes on (the compiled pipeline of the nodes).
 STATE = ('has_t', 't', 'command_right', 'command_left', 'z_row_x', 'z_row_y', 'z_row_z', 'has_last',
-         'last_stamp', 'has_ref', 'ref_stamp', 'ref_left', 'ref_right', 'consecutive', 'still')
-COMMAND_AT, Z_ROW_AT = STATE.index('command_right'), STATE.index('z_row_x')
+         'last_stamp', 'has_ref', 'ref_stamp', 'ref_left', 'ref_right', 'consecutive', 'still',
+         'paper_has_encoders', 'paper_right', 'paper_left', 'paper_has_gyro', 'paper_gyro')
+COMMAND_AT, Z_ROW_AT, PAPER_AT = STATE.index('command_right'), STATE.index('z_row_x'), STATE.index('paper_has_encoders')
 
 
 #: Setup.estimator
-EKF, DEAD_RECKONING = 0, 1
+EKF, DEAD_RECKONING, PAPER = 0, 1, 2
 
 
 class Setup(NamedTuple):
     """Everything the kernel reads, taken from a Pipeline (units as there). Dead reckoning's
-    state is its pose; the EKF's fields are unused for it, and its own for the EKF."""
+    state is its pose, the paper filter's its eq 6 state; each reads its own fields of these
+    and the door's (the paper's filter also the sensor models')."""
     estimator: int                 # EKF or DEAD_RECKONING
     x0: np.ndarray                 # (n,) the initial state
     P0: np.ndarray                 # (n, n) its initial covariance
@@ -103,6 +109,13 @@ class Setup(NamedTuple):
     arc_matrix: np.ndarray         # dead reckoning's (ds, dtheta) from (d_r, d_l)
     right_variance_per_metre: float
     left_variance_per_metre: float
+    paper_period: float            # s, PaperEkfConfig's
+    paper_l: float                 # m
+    paper_process_noise: float
+    paper_encoder_variance: float
+    paper_gyro_variance: float
+    paper_gyro_gain: float         # ekf_paper.gyro_gain
+    paper_encoders_as_body: bool   # the encoders fuse v and omega, not the wheel speeds
 
 
 def supports(pipeline: Pipeline) -> bool:
@@ -111,8 +124,13 @@ def supports(pipeline: Pipeline) -> bool:
     estimator = pipeline.estimator
     if isinstance(estimator, DeadReckoning):
         return True
-    return (isinstance(estimator, FilterFusion) and isinstance(estimator.filter, Ekf)
-            and estimator.sensors.selections()['imu_orientation'] is None)
+    if not (isinstance(estimator, FilterFusion) and estimator.sensors.selections()['imu_orientation'] is None):
+        return False
+    if isinstance(estimator.filter, PaperEkf):    # what PaperEkf.update takes of the encoders
+        encoders = estimator.sensors.selections()['encoders']
+        return encoders is None or {'v_right', 'v_left'} <= set(encoders.quantities) or \
+            {'v', 'omega'} <= set(encoders.quantities)
+    return isinstance(estimator.filter, Ekf)
 
 
 def setup(pipeline: Pipeline) -> Setup:
@@ -125,33 +143,41 @@ def setup(pipeline: Pipeline) -> Setup:
     if isinstance(pipeline.estimator, DeadReckoning):
         dr = pipeline.estimator
         p, c = dr.initial_pose, dr.config
-        return _EKF_UNUSED._replace(
+        return _UNUSED._replace(
             estimator=DEAD_RECKONING, x0=np.array([p.x, p.y, p.theta], dtype=float), P0=np.zeros((3, 3)),
             arc_matrix=np.array(dr.arc_matrix, dtype=float), right_variance_per_metre=float(c.right_variance_per_metre),
             left_variance_per_metre=float(c.left_variance_per_metre), **door)
-    ekf, sensors = pipeline.estimator.filter, pipeline.estimator.sensors
-    c, sc = ekf.config, sensors.config
+    filt, sensors = pipeline.estimator.filter, pipeline.estimator.sensors
+    sc = sensors.config
     selections = sensors.selections()
-    enc, still, gyro = selections['encoders'], selections['standstill'], selections['gyro']
-    none = np.zeros((0, ekf.n))
-    return Setup(
-        estimator=EKF, x0=ekf.x.copy(), P0=ekf.P.copy(), model=np.array(ekf.model, dtype=float),
+    enc, gyro = selections['encoders'], selections['gyro']
+    models = dict(turn_track_width=float(sensors.turn_track_width), turn_slip_fraction=float(sc.turn_slip_fraction),
+                  encoder_floor=np.array(sensors.encoder_floor, dtype=float),
+                  standstill_readings=int(sc.standstill_readings), standstill_variance=float(sc.standstill_variance),
+                  encoders_fused=enc is not None, encoder_positions=np.array(enc.positions if enc else (), dtype=np.int64),
+                  encoder_fallback=np.array(enc.fallback if enc else (), dtype=float), gyro_fused=gyro is not None,
+                  gyro_use_message_covariance=bool(gyro and gyro.use_message_covariance),
+                  gyro_fallback=float(gyro.fallback[0]) if gyro else 1.0)
+    if isinstance(filt, PaperEkf):
+        c = filt.config
+        return _UNUSED._replace(
+            estimator=PAPER, x0=filt.x.copy(), P0=filt.P.copy(), paper_period=float(c.period), paper_l=float(filt.l),
+            paper_process_noise=float(c.process_noise), paper_encoder_variance=float(c.encoder_variance),
+            paper_gyro_variance=float(c.gyro_variance), paper_gyro_gain=float(gyro_gain(c, filt.l)),
+            paper_encoders_as_body=bool(enc and not {'v_right', 'v_left'} <= set(enc.quantities)), **models, **door)
+    c = filt.config
+    none = np.zeros((0, filt.n))
+    return _UNUSED._replace(
+        estimator=EKF, x0=filt.x.copy(), P0=filt.P.copy(), model=np.array(filt.model, dtype=float),
         max_prediction_step=float(c.max_prediction_step), gate_sigma=float(c.gate_sigma),
         reorder_tolerance=float(c.reorder_tolerance), filter_clock_jump_back=float(c.clock_jump_back),
-        use_commands=bool(c.use_commands), turn_track_width=float(sensors.turn_track_width),
-        turn_slip_fraction=float(sc.turn_slip_fraction), encoder_floor=np.array(sensors.encoder_floor, dtype=float),
-        standstill_readings=int(sc.standstill_readings), standstill_variance=float(sc.standstill_variance),
-        encoders_fused=enc is not None, encoder_positions=np.array(enc.positions if enc else (), dtype=np.int64),
-        encoder_fallback=np.array(enc.fallback if enc else (), dtype=float),
-        H_encoders=ekf.observation(enc.quantities)[0] if enc else none,
-        H_standstill=ekf.observation(still.quantities)[0], gyro_fused=gyro is not None,
-        gyro_use_message_covariance=bool(gyro and gyro.use_message_covariance),
-        gyro_fallback=float(gyro.fallback[0]) if gyro else 1.0, H_gyro=ekf.observation(gyro.quantities)[0] if gyro else none,
-        arc_matrix=np.zeros((2, 2)), right_variance_per_metre=0.0, left_variance_per_metre=0.0, **door)
+        use_commands=bool(c.use_commands), H_encoders=filt.observation(enc.quantities)[0] if enc else none,
+        H_standstill=filt.observation(selections['standstill'].quantities)[0],
+        H_gyro=filt.observation(gyro.quantities)[0] if gyro else none, **models, **door)
 
 
-#: The EKF's fields for dead reckoning, which reads none of them (the door's are set per pipeline).
-_EKF_UNUSED = Setup(
+#: The fields an estimator does not read (the door's are set per pipeline).
+_UNUSED = Setup(
     estimator=EKF, x0=np.zeros(0), P0=np.zeros((0, 0)), model=np.zeros(5), max_prediction_step=1.0, gate_sigma=0.0,
     reorder_tolerance=0.0, filter_clock_jump_back=0.0, use_commands=False, door_clock_jump_back=0.0,
     track_width=0.0, wheel_radius=0.0, max_wheel_speed=0.0, max_consecutive_rejections=0, metres_per_count=0.0,
@@ -159,7 +185,9 @@ _EKF_UNUSED = Setup(
     standstill_variance=1.0, encoders_fused=False, encoder_positions=np.zeros(0, np.int64),
     encoder_fallback=np.zeros(0), H_encoders=np.zeros((0, 3)), H_standstill=np.zeros((0, 3)), gyro_fused=False,
     gyro_use_message_covariance=False, gyro_fallback=1.0, H_gyro=np.zeros((0, 3)), z_row=np.zeros(3),
-    arc_matrix=np.zeros((2, 2)), right_variance_per_metre=0.0, left_variance_per_metre=0.0)
+    arc_matrix=np.zeros((2, 2)), right_variance_per_metre=0.0, left_variance_per_metre=0.0, paper_period=1.0,
+    paper_l=1.0, paper_process_noise=0.0, paper_encoder_variance=1.0, paper_gyro_variance=1.0, paper_gyro_gain=0.0,
+    paper_encoders_as_body=False)
 
 
 def run(pipeline: Pipeline, order: np.ndarray, code: np.ndarray, row: np.ndarray, tables: dict,
@@ -180,10 +208,10 @@ def run(pipeline: Pipeline, order: np.ndarray, code: np.ndarray, row: np.ndarray
 
 
 def initial_state(s: Setup) -> np.ndarray:
-    """The kernel's ``state`` (STATE) before the first reading: no time, no command, the
-    configured mount."""
+    """The kernel's ``state`` (STATE) before the first reading: no time, no command (the
+    paper's filter: a command of zero), the configured mount."""
     state = np.zeros(len(STATE))
-    state[COMMAND_AT:COMMAND_AT + 2] = math.nan
+    state[COMMAND_AT:COMMAND_AT + 2] = 0.0 if s.estimator == PAPER else math.nan
     state[Z_ROW_AT:Z_ROW_AT + 3] = s.z_row
     return state
 
@@ -235,6 +263,8 @@ def _run(order, code, row, wheels, imu, commands, mounts, setup_fields, x, P, st
     has_ref, ref_stamp, ref_left, ref_right = state[9] != 0.0, state[10], state[11], state[12]   # WheelMotionTracker._ref
     consecutive = int(state[13])
     still = int(state[14])                             # SensorModels._still_readings
+    paper_encoders = state[PAPER_AT + 1:PAPER_AT + 3]  # PaperEkf._enc, _gyro (flags before each)
+    paper_gyro = state[PAPER_AT + 4:PAPER_AT + 5]
     width = 1 + x.size + x.size * x.size + (TWIST_COLUMNS if s.estimator == DEAD_RECKONING else 0)
     estimates = np.empty((order.size, width if full else 7))
     n_estimates = 0
@@ -255,7 +285,7 @@ def _run(order, code, row, wheels, imu, commands, mounts, setup_fields, x, P, st
                 counts[COMMAND_NON_FINITE] += 1
             elif abs(v) > MAX_SPEED or abs(omega) > MAX_RATE:
                 counts[COMMAND_OUT_OF_RANGE] += 1
-            elif s.estimator == EKF and s.use_commands:
+            elif (s.estimator == EKF and s.use_commands) or s.estimator == PAPER:
                 command[0], command[1] = wheels_from_body(v, omega, s.track_width)
             continue
         if kind != WHEELS and kind != IMU:
@@ -277,9 +307,10 @@ def _run(order, code, row, wheels, imu, commands, mounts, setup_fields, x, P, st
             continue
         if has_last and stamp < last_stamp - s.door_clock_jump_back:
             counts[CLOCK_JUMPED_BACK] += 1
-            x[:], P[:, :] = s.x0, s.P0                 # Ekf.reset(None)
+            x[:], P[:, :] = s.x0, s.P0                 # Ekf.reset(None), PaperEkf.reset(None)
             has_t = False
-            command[:] = math.nan
+            command[:] = 0.0 if s.estimator == PAPER else math.nan
+            state[PAPER_AT], state[PAPER_AT + 3] = 0.0, 0.0
             has_ref, consecutive = False, 0            # WheelMotionTracker.reset
             has_last = False
         last_stamp = stamp if not has_last else max(last_stamp, stamp)
@@ -347,6 +378,31 @@ def _run(order, code, row, wheels, imu, commands, mounts, setup_fields, x, P, st
                 break
             counts[late + ekf_math.NUMERIC] += 1
             continue
+        if s.estimator == PAPER:                       # PaperEkf.update
+            if not has_t:
+                has_t, t = True, stamp
+            if stamp < t - PAPER_CLOCK_JUMP_BACK:
+                x[:], P[:, :] = s.x0, s.P0
+                t = stamp
+                command[:] = 0.0
+                state[PAPER_AT], state[PAPER_AT + 3] = 0.0, 0.0
+            if kind == IMU:
+                state[PAPER_AT + 3], paper_gyro[0] = 1.0, z[0]
+            elif s.paper_encoders_as_body and still < s.standstill_readings:    # v and omega fused
+                state[PAPER_AT] = 1.0
+                paper_encoders[0], paper_encoders[1] = wheels_from_body(v, omega, s.track_width)
+            else:                                      # the wheel speeds fused, or the standstill's
+                state[PAPER_AT], paper_encoders[0], paper_encoders[1] = 1.0, v_r, v_l
+            while stamp >= t + s.paper_period:
+                paper_step(x, P, command, paper_encoders if state[PAPER_AT] else paper_encoders[:0],
+                           paper_gyro if state[PAPER_AT + 3] else paper_gyro[:0], s.paper_period, s.paper_l,
+                           s.paper_process_noise, s.paper_encoder_variance, s.paper_gyro_variance,
+                           s.paper_gyro_gain)
+                t += s.paper_period
+            e = estimates[n_estimates]                 # PaperEkf.estimate
+            e[0], e[1], e[2], e[3], e[4], e[5], e[6] = t, x[0], x[1], x[2] + COURSE_FRAME_OFFSET, P[0, 0], P[1, 1], P[2, 2]
+            n_estimates += 1
+            continue
         # Ekf.update: _advance_to, then fuse
         if not has_t:
             has_t, t = True, stamp
@@ -392,7 +448,7 @@ def compile_all() -> None:
     tables = {'wheels': np.array([[1.0, 0.0, 0.0], [1.01, 0.001, 0.001]]), 'cmd_vel': np.array([[1.0, 0.1, 0.0]]),
               'imu': np.array([[1.005, 0.0, 0.0, 0.1] + [math.nan] * 9])}
     code = np.array([WHEELS, IMU, COMMAND, WHEELS, MOUNT])
-    for name in ('ekf', 'dead_reckoning'):
+    for name in ('ekf', 'dead_reckoning', 'ekf_paper'):
         run(make_pipeline(name), np.arange(5), code, np.array([0, 0, 0, 1, 0]), tables, np.array([[0.0, 0.0, 1.0]]))
     from diffbot.estimation.compiled_pipeline import CompiledPipeline
     CompiledPipeline(make_pipeline('ekf'))             # the nodes' call

@@ -8,6 +8,10 @@ times dt over l), Q = 0.05 I, P0 = 0, R_enc = 0.0005 I, R_gyr = 0.00236^2, a mat
 update. Each step fuses the latest encoder speeds and gyro rate. The estimate is reported in
 REP-103 (theta = th + pi/2) so it can be compared with the others. docs/math.md lists what is
 wrong with each equation.
+
+The step (``paper_step``) is the paper's numpy expressions compiled by numba, shared by the
+class and the replay's kernel (estimation.ekf_batch), so that the two give the same floats
+(numba's and numpy's matrix products round differently).
 """
 from __future__ import annotations
 
@@ -17,12 +21,14 @@ from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
+from numba import njit
 
 from diffbot.estimation.measurement import Measurement
 from diffbot.kinematics import RobotGeometry, body_from_wheels, wheels_from_body
 from diffbot.types import BodyTwist, Estimate, Pose2D
 
 COURSE_FRAME_OFFSET = math.pi / 2  # REP-103 heading = course-frame heading + pi/2
+CLOCK_JUMP_BACK = 1.0              # s: a reading this much older than the filter's time restarts it
 
 
 @dataclass(frozen=True)
@@ -77,7 +83,7 @@ class PaperEkf:
         if self.t is None:
             self.t = m.stamp
             self._estimate = None
-        if m.stamp < self.t - 1.0:
+        if m.stamp < self.t - CLOCK_JUMP_BACK:
             self.resets += 1
             self.reset(m.stamp)
         values = dict(zip(m.quantities, m.z))
@@ -96,30 +102,12 @@ class PaperEkf:
 
     def _step(self) -> None:
         c = self.config
-        dt, l, th = c.period, self.l, self.x[2]
-        A = np.array([[1, 0, 0, -0.5 * math.sin(th) * dt, -0.5 * math.sin(th) * dt],   # eq 8
-                      [0, 1, 0, 0.5 * math.cos(th) * dt, 0.5 * math.cos(th) * dt],
-                      [0, 0, 1, dt / l, -dt / l],
-                      [0, 0, 0, 1, 0],
-                      [0, 0, 0, 0, 1]])
-        B = np.array([[0, 0], [0, 0], [0, 0], [1, 0], [0, 1]])                          # eq 9
-        self.x = A @ self.x + B @ self.u                                                # eq 5
-        self.P = A @ self.P @ A.T + c.process_noise * np.eye(5)
-        if self._enc is not None:                                                       # eq 11
-            H = np.array([[0, 0, 0, 1, 0], [0, 0, 0, 0, 1]], dtype=float)
-            self._correct(H, self._enc, c.encoder_variance * np.eye(2))
-        if self._gyro is not None:                                                      # eq 12
-            g = dt / l if c.literal_eq12 else 1.0 / l
-            H = np.array([[0, 0, 0, g, -g]])
-            self._correct(H, np.array([self._gyro]), np.array([[c.gyro_variance]]))
-        self.t += dt
+        none = np.zeros(0)
+        paper_step(self.x, self.P, self.u, none if self._enc is None else self._enc,
+                   none if self._gyro is None else np.array([self._gyro]), c.period, self.l, c.process_noise,
+                   c.encoder_variance, c.gyro_variance, gyro_gain(c, self.l))
+        self.t += c.period
         self._estimate = None
-
-    def _correct(self, H, z, R) -> None:
-        S = H @ self.P @ H.T + R
-        K = self.P @ H.T @ np.linalg.inv(S)
-        self.x = self.x + K @ (z - H @ self.x)
-        self.P = (np.eye(5) - K @ H) @ self.P
 
     def estimate(self) -> Estimate:
         """The estimate of the present state; between the fixed-period steps, the same one
@@ -132,3 +120,47 @@ class PaperEkf:
                 theta=float(x[2] + COURSE_FRAME_OFFSET), v=float(v), omega=float(omega),
                 pose_cov=self.P[:3, :3].copy(), source=self.name)
         return self._estimate
+
+
+def gyro_gain(config: PaperEkfConfig, l: float) -> float:
+    """H_gyr's gain on the wheel speeds: dt/l (s/m) as eq 12 prints it, 1/l (1/m) as the original code ran."""
+    return config.period / l if config.literal_eq12 else 1.0 / l
+
+
+@njit(cache=True)
+def paper_step(x, P, u, encoders, gyro, dt, l, process_noise, encoder_variance, gyro_variance, gain):
+    """One fixed-period step in place: predict (eqs 5, 8, 9), then fuse the encoders (eq 11) and
+    the gyro (eq 12) where given. x (5,): x, y (m), th (rad, course frame), v_r, v_l (m/s); P
+    (5, 5); u (2,): commanded v_r, v_l (m/s); encoders: () or measured (v_r, v_l) m/s; gyro: ()
+    or (yaw rate,) rad/s; dt s; l m; the variances SI; gain: H_gyr's (gyro_gain)."""
+    th = x[2]
+    A = np.array([[1.0, 0.0, 0.0, -0.5 * math.sin(th) * dt, -0.5 * math.sin(th) * dt],   # eq 8
+                  [0.0, 1.0, 0.0, 0.5 * math.cos(th) * dt, 0.5 * math.cos(th) * dt],
+                  [0.0, 0.0, 1.0, dt / l, -dt / l],
+                  [0.0, 0.0, 0.0, 1.0, 0.0],
+                  [0.0, 0.0, 0.0, 0.0, 1.0]])
+    B = np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])       # eq 9
+    x[:] = A @ x + B @ u                                                              # eq 5
+    P[:, :] = A @ P @ A.T + process_noise * np.eye(5)
+    if encoders.size:                                                                 # eq 11
+        H = np.array([[0.0, 0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 0.0, 1.0]])
+        _correct(x, P, H, encoders, encoder_variance * np.eye(2))
+    if gyro.size:                                                                     # eq 12
+        H = np.array([[0.0, 0.0, 0.0, gain, -gain]])
+        _correct(x, P, H, gyro, np.array([[gyro_variance]]))
+
+
+@njit(cache=True)
+def _correct(x, P, H, z, R):
+    """The Kalman update with the gain through a matrix inverse, as the original code did it."""
+    S = H @ P @ H.T + R
+    K = P @ H.T @ np.linalg.inv(S)
+    x[:] = x + K @ (z - H @ x)
+    P[:, :] = (np.eye(5) - K @ H) @ P
+
+
+def compile_all() -> None:
+    """Compile (or load from numba's cache) the step as the class calls it (scripts/setup.sh)."""
+    f = PaperEkf()
+    f.t, f._enc, f._gyro = 0.0, np.zeros(2), 0.0
+    f._step()
