@@ -38,6 +38,29 @@ def test_dropped_connection_with_a_listed_publisher_is_remade_after_the_grace_ch
     assert cmd.resubscribed == 1
 
 
+class FakeMaster:
+    """Stands in for rosgraph.Master: the topics it lists, and how often it was asked."""
+
+    def __init__(self, *topics):
+        self.topics = [(t, 'std_msgs/String') for t in topics]
+        self.asked = 0
+
+    def getPublishedTopics(self, namespace):
+        self.asked += 1
+        return self.topics
+
+
+def test_the_master_is_asked_only_while_a_subscription_has_no_connection():
+    imu, cmd = FakeSubscription('/imu/data', 1), FakeSubscription('/cmd_vel', 1)
+    dog, master = watchdog_with(imu, cmd), FakeMaster('/imu/data', '/cmd_vel')
+    for _ in range(3):
+        assert dog.tick(master) == []
+    assert master.asked == 0
+    cmd.count = 0
+    assert dog.tick(master) == [] and dog.tick(master) == ['/cmd_vel']
+    assert master.asked == 2 and cmd.resubscribed == 1
+
+
 def test_no_publisher_listed_means_nothing_to_reconnect_to():
     imu = FakeSubscription('/imu/data', 0)
     dog = watchdog_with(imu)

@@ -5,7 +5,8 @@ than about 150 s drops the connection and never reconnects, while the master sti
 publisher. ``SubscriberWatchdog`` checks, on wall time (sim time stops with the link), every
 subscription it made: when one has had no connection for ``checks`` checks in a row while the
 master lists a publisher of its topic, it is unregistered and made again, which brings the data
-back within seconds of the link's return.
+back within seconds of the link's return. The master is asked only while some subscription has
+no connection (an XML-RPC call a second cost each node 0.1-0.2 % of a core).
 
 A publisher with ``queue_size=None`` blocks in publish() for the whole outage; ``publisher``
 refuses to make one.
@@ -92,13 +93,22 @@ class SubscriberWatchdog:
     def _run(self) -> None:
         master = rosgraph.Master(rospy.get_name())
         while not self._stop.wait(self.period) and not rospy.is_shutdown():
-            try:
-                published = {name for name, _ in master.getPublishedTopics('')}
-            except Exception as exc:  # master unreachable: nothing to compare against
-                rospy.logwarn_throttle(30.0, f'subscriber watchdog: cannot reach the master '
-                                             f'({exc}); subscriptions are not checked')
-                continue
-            self.check(published)
+            self.tick(master)
+
+    def tick(self, master) -> list[str]:
+        """One check (the topics of the subscriptions made again), asking ``master``
+        (rosgraph.Master) for the published topics only while a subscription has no connection."""
+        if all(sub.connections() for sub in self.subscriptions):
+            for sub in self.subscriptions:          # what check() would do
+                sub.idle_checks = 0
+            return []
+        try:
+            published = {name for name, _ in master.getPublishedTopics('')}
+        except Exception as exc:  # master unreachable: nothing to compare against
+            rospy.logwarn_throttle(30.0, f'subscriber watchdog: cannot reach the master '
+                                         f'({exc}); subscriptions are not checked')
+            return []
+        return self.check(published)
 
     def check(self, published: set) -> list[str]:
         """One check against the set of topics the master lists publishers for; the topics of
