@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 from diffbot.bagio import BagReader
-from diffbot.estimation import load_estimation_config, make_pipeline
+from diffbot.estimation import ekf_batch, load_estimation_config, make_pipeline
 from diffbot.estimation.compiled_pipeline import CompiledPipeline, imu_row, supports
 from diffbot.estimation.imu_mount import ImuMount
 from diffbot.estimation.ordering import OrderedInput
+from diffbot.estimation.pipeline import PublishSlots
 from diffbot.estimation.sensors import SensorSettings
 from diffbot.types import BodyTwist, ImuRates, ImuSample
 
@@ -35,8 +36,9 @@ def readings(bag):
     return [(item.kind, item.reading) for item in BagReader(bag) if item.kind != 'truth']
 
 
-def feed_ordered(pipeline, items, rates=False):
-    """Through the stamp ordering, as the node feeds (a mount change goes to the pipeline)."""
+def feed_ordered(pipeline, items, rates=False, due=None):
+    """Through the stamp ordering, as the node feeds (a mount change goes to the pipeline); the
+    estimates ``due`` accepts."""
     order, out = OrderedInput([pipeline], 0.1), []
     for kind, reading in items:
         if kind == 'mount':
@@ -44,7 +46,7 @@ def feed_ordered(pipeline, items, rates=False):
             continue
         if kind == 'imu' and rates:
             reading = as_rates(reading)
-        out += [fields(e) for _, e in order.push(kind, reading, arrival=reading.stamp)]
+        out += [fields(e) for _, e in order.push(kind, reading, arrival=reading.stamp, due=due)]
     return out + [fields(e) for _, e in order.flush()]
 
 
@@ -118,6 +120,35 @@ def test_one_reading_at_a_time_and_other_settings(bad_readings_bag, name):
         a, b = getattr(pipeline, kind)(reading), getattr(compiled, kind)(reading)
         assert (a is None and b is None) or fields(a) == fields(b)
     assert_same_counts(compiled, pipeline)
+
+
+@pytest.mark.parametrize('name', ESTIMATORS)
+@pytest.mark.parametrize('bag', BAGS + ['bad readings'], ids=lambda p: getattr(p, 'stem', p))
+def test_readings_held_until_a_publish_slot_opens_give_the_same_published_estimates(
+        bag, name, bad_readings_bag, monkeypatch):
+    """The nodes' due (PublishSlots at 50 Hz): readings wait in the compiled pipeline until one
+    could open a slot; what is published, counted and kept as the latest is the Pipeline's,
+    with several readings to a kernel call."""
+    items = readings(bad_readings_bag if bag == 'bad readings' else bag)
+    pipeline = make_pipeline(name)
+    expected = feed_ordered(pipeline, items, due=PublishSlots(50.0))
+    compiled = CompiledPipeline(make_pipeline(name))
+    calls, kernel = [], ekf_batch._run
+    monkeypatch.setattr(ekf_batch, '_run', lambda order, *rest: calls.append(order.size) or kernel(order, *rest))
+    assert feed_ordered(compiled, items, rates=True, due=PublishSlots(50.0)) == expected
+    assert_same_counts(compiled, pipeline)
+    assert len(expected) > 50 and len(calls) < sum(calls) / 3    # each reading runs once (the counts)
+
+
+def test_publish_slots_take_the_first_estimate_of_each_slot_and_start_over_after_a_jump_back():
+    slots = PublishSlots(50.0)
+    stamps = [10.0, 10.005, 10.019, 10.02, 10.021, 10.1, 10.099, 9.5, 9.51, 5.0, 5.001, 5.03, 5.0]
+    assert [slots.opens(t) for t in stamps] == [True] * len(stamps)   # takes nothing
+    assert [slots(t) for t in stamps] == [True, False, False, True, False, True, False, False, False,
+                                          True, False, True, False]
+    assert all(PublishSlots(0.0)(t) for t in stamps)
+    slots.reset()
+    assert slots(5.0) and not slots.opens(5.01)
 
 
 def test_only_the_estimates_due_are_made_and_the_latest_is_kept():

@@ -8,6 +8,13 @@ readings the stamp ordering releases (``feed``). The kernel's state (x, P and th
 tracker's) stays between calls. The Pipeline it is made from is the reference:
 test/test_compiled_pipeline.py holds the two to the same floats.
 
+Given a ``PublishSlots`` as ``due`` (the nodes'), it holds readings back until one could give a
+due estimate, then runs them all: an estimator node publishes 50 of the ~350 estimates a second,
+and one call for all the readings between two publications costs less than one call per batch.
+The estimates that are due are the same, made as soon as their reading comes (none of those
+held could be due: the slots move only when they run); the counts, the latest estimate and a
+change of mount take in the readings held first. A PublishSlots serves one pipeline.
+
 It takes what ekf_batch takes (``supports``): the EKF fusing the encoders and the gyro, without
 the IMU's absolute yaw, and dead reckoning, both without odometry. One difference from the Pipeline: a measurement
 that is not finite (which the door's checks leave no way to, short of overflow) is counted as
@@ -15,6 +22,7 @@ its source's ``numeric`` rejection, where the Pipeline's Measurement raises.
 """
 from __future__ import annotations
 
+import math
 from collections import Counter
 from typing import Optional
 
@@ -24,13 +32,14 @@ from diffbot.estimation import ekf_batch
 from diffbot.estimation.ekf import estimate_from_state
 from diffbot.estimation.ekf_paper import PaperEkf
 from diffbot.estimation.imu_mount import ImuMount
-from diffbot.estimation.pipeline import InputStats, Pipeline
+from diffbot.estimation.pipeline import InputStats, Pipeline, PublishSlots
 from diffbot.replay_order import COMMAND, IMU, WHEELS
 from diffbot.types import NO_RATE_COVARIANCE, BodyTwist, Estimate, ImuRates, ImuSample, WheelAngles
 
 _NO_MOUNTS = np.zeros((0, 3))
 _WIDTH = 13                    # columns of the IMU's row, the widest
 _BATCH = 64                    # readings a feed's buffers hold at first
+MAX_HELD = 1000                # readings held back at most (stamps that never open a slot)
 _DOOR_REASONS = ekf_batch.REASONS[:ekf_batch.ENCODERS_LATE]   # the Pipeline's own; then its filter's
 
 
@@ -71,12 +80,14 @@ class CompiledPipeline:
         self._x, self._P = setup.x0.copy(), setup.P0.copy()
         self._state = ekf_batch.initial_state(setup)
         self._counts = np.zeros(ekf_batch.N_COUNTS, np.int64)
+        self._rows = np.empty((_BATCH, _WIDTH))     # the readings held and fed (imu_row's columns)
+        self._codes = np.empty(_BATCH, np.int64)
+        self._held = 0                              # readings in the rows not run yet
+        self._held_due = None                       # the due of the readings held
         self.mount = pipeline.mount
         self._latest: Optional[Estimate] = None
         self._latest_row: Optional[np.ndarray] = None
-        self._rows = np.empty((_BATCH, _WIDTH))     # the readings of a feed (imu_row's columns)
-        self._codes = np.empty(_BATCH, np.int64)
-        self.feed([])                       # loads the compiled kernel now, not at the first reading
+        self._run_held()                    # loads the compiled kernel now, not at the first reading
 
     @property
     def mount(self) -> ImuMount:
@@ -84,34 +95,51 @@ class CompiledPipeline:
 
     @mount.setter
     def mount(self, mount: ImuMount) -> None:
+        if self._held:
+            self._run_held()                     # the readings so far, with the mount they came with
         self._mount = mount
         self._state[ekf_batch.Z_ROW_AT:ekf_batch.Z_ROW_AT + 3] = mount.z_row
 
     def feed(self, readings, due=None) -> list[Estimate]:
         """As Pipeline.feed; the Estimate objects (which cost more to make than the kernel's
-        step) are made only of the estimates whose stamp ``due`` accepts (all without it)."""
-        k = len(readings)
-        if k > len(self._rows):
-            self._rows = np.empty((2 * k, _WIDTH))
-            self._codes = np.empty(2 * k, np.int64)
+        step) are made only of the estimates whose stamp ``due`` accepts (all without it). A
+        PublishSlots ``due`` lets readings that cannot give a due estimate wait (the module's
+        docstring)."""
+        out = self._run_held() if self._held and due is not self._held_due else []
+        start = self._held
+        end = start + len(readings)
+        if end > len(self._rows):
+            self._rows = np.concatenate([self._rows[:start], np.empty((2 * end - start, _WIDTH))])
+            self._codes = np.concatenate([self._codes[:start], np.empty(2 * end - start, np.int64)])
         rows, codes = self._rows, self._codes
-        for i, (kind, reading) in enumerate(readings):
+        opens = not isinstance(due, PublishSlots) or end >= MAX_HELD
+        for i, (kind, reading) in enumerate(readings, start):
             if kind == 'wheels':
                 codes[i] = WHEELS
                 rows[i, :3] = reading.stamp, reading.left, reading.right
             elif kind == 'imu':
                 codes[i] = IMU
                 rows[i] = imu_row(reading)
-            elif kind == 'cmd_vel':
+            elif kind == 'cmd_vel':                 # gives no estimate
                 codes[i] = COMMAND
                 rows[i, :3] = reading.stamp, reading.v, reading.omega
+                continue
             else:
+                self._held = start
                 raise ValueError(f'the compiled pipeline takes no {kind!r} readings')
+            opens = opens or (math.isfinite(reading.stamp) and due.opens(reading.stamp))
+        self._held, self._held_due = end, due
+        return out + self._run_held() if opens else out
+
+    def _run_held(self) -> list[Estimate]:
+        """Run the readings held through the kernel; the estimates their due accepts."""
+        k, self._held, due = self._held, 0, self._held_due
+        rows = self._rows
         # one table serves as the wheels', the IMU's and the commands' (the kernel reads each
         # kind's columns of its row)
         order = np.arange(k)                     # as given; reading i in row i
         estimates, n, _ = ekf_batch._run(
-            order, codes, order, rows, rows, rows, _NO_MOUNTS, self._setup, self._x, self._P, self._state,
+            order, self._codes, order, rows, rows, rows, _NO_MOUNTS, self._setup, self._x, self._P, self._state,
             self._counts, True, False)
         if n:
             self._latest_row = estimates[n - 1]
@@ -144,6 +172,8 @@ class CompiledPipeline:
         return out[-1] if out else None
 
     def latest(self) -> Optional[Estimate]:
+        if self._held:
+            self._run_held()
         if self._latest is None and self._latest_row is not None:
             self._latest = self._estimate(self._latest_row)
         return self._latest
@@ -151,11 +181,15 @@ class CompiledPipeline:
     @property
     def rejections(self) -> Counter:
         """All rejections, by the Pipeline's keys: the door's and the filter's."""
+        if self._held:
+            self._run_held()
         return Counter(ekf_batch.rejections(self._counts))
 
     @property
     def stats(self) -> InputStats:
         """The readings let in and the door's rejections, as Pipeline.stats."""
+        if self._held:
+            self._run_held()
         accepted = dict(zip(ekf_batch.ACCEPTED, self._counts[ekf_batch.N_REASONS:].tolist()))
         door = {k: v for k, v in ekf_batch.rejections(self._counts).items() if k in _DOOR_REASONS}
         return InputStats(Counter({k: v for k, v in accepted.items() if v}), Counter(door))

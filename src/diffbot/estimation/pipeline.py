@@ -208,6 +208,34 @@ class Pipeline:
         return self.stats.rejected + self.estimator.rejected
 
 
+class PublishSlots:
+    """A ``due`` for ``feed``: the first estimate of each 1 / ``rate`` s slot of message time
+    is due (every estimate with a rate of 0). Called with each estimate's stamp (s) in order, it
+    says whether that one is due and takes its slot; ``opens(stamp)`` says whether an estimate
+    of that stamp would be, taking nothing. A stamp more than a second's slots behind the last
+    one taken (a clock that jumped back) starts the slots over."""
+
+    def __init__(self, rate: float):
+        self.rate = rate
+        self.last: Optional[int] = None          # the slot taken last
+
+    def reset(self) -> None:
+        self.last = None
+
+    def opens(self, stamp: float) -> bool:
+        if self.rate <= 0.0 or self.last is None:
+            return True
+        slot = math.floor(stamp * self.rate)
+        return slot > self.last or slot < self.last - self.rate
+
+    def __call__(self, stamp: float) -> bool:
+        if not self.opens(stamp):
+            return False
+        if self.rate > 0.0:
+            self.last = math.floor(stamp * self.rate)
+        return True
+
+
 def make_pipeline(name: str, geometry: Optional[RobotGeometry] = None,
                   config: Optional[EstimationConfig] = None,
                   initial_pose: Pose2D = Pose2D(0.0, 0.0, 0.0),

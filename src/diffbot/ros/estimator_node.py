@@ -20,8 +20,9 @@ counted, 'wrong_type'), cmd_vel
 (geometry_msgs/Twist, stamped on arrival with this node's clock, as a bag records it), and the
 odometry topic when set.
 Publishes: nav_msgs/Odometry, pose in odom (origin at the robot's start) and twist in base_link,
-with their covariances; at most ``publish_rate`` estimates per second of message time; and
-/diagnostics (below).
+with their covariances; at most ``publish_rate`` estimates per second of message time (the
+first of each slot: diffbot.estimation.pipeline.PublishSlots; the compiled pipeline runs the
+readings between two of them in one call); and /diagnostics (below).
 
 Each message is converted once in its subscriber's thread and put in the inbox, in arrival
 order; the readings of the inbox are put in stamp order (diffbot.estimation.ordering: how the
@@ -64,7 +65,7 @@ from nav_msgs.msg import Odometry
 
 from diffbot.diagnostics import FROZEN, ClockMonitor, Health, Level, SensorMonitor, estimator_health
 from diffbot.estimation import ESTIMATORS, EstimationConfig, compiled_pipeline, make_pipeline
-from diffbot.estimation.pipeline import SENSORS_USED
+from diffbot.estimation.pipeline import SENSORS_USED, PublishSlots
 from diffbot.estimation.imu_mount import ImuMount, parse_mount
 from diffbot.estimation.ordering import OUT_OF_ORDER, OrderedInput
 from diffbot.kinematics import RobotGeometry
@@ -123,7 +124,7 @@ class EstimatorNode:
         self.rejected: Counter = Counter()       # readings this node did not feed, by reason
         self._count_lock = threading.Lock()
         self._feed_lock = threading.Lock()       # one reading at a time through ordering and pipeline
-        self._last_bucket: Optional[int] = None
+        self._slots = PublishSlots(self.config.publish_rate)   # which estimates are published
         self.order = OrderedInput([self.pipeline], self.reorder_wait)
         self._inbox: deque = deque()             # (stream, stamp, reading) waiting to be fed
         self._inbox_size = INBOX_FACTOR * self.config.queue_size
@@ -268,7 +269,7 @@ class EstimatorNode:
                 self._start_over(stamp)
             elif stamp > self._newest:
                 self._newest = stamp
-        for _, estimate in self.order.push(stream, reading, arrival=stamp, due=self._due):
+        for _, estimate in self.order.push(stream, reading, arrival=stamp, due=self._slots):
             self._latest = estimate
             self._publish(estimate)
 
@@ -286,7 +287,7 @@ class EstimatorNode:
             dropped += 1
         self._count('clock/dropped_on_reset', dropped)
         self.order = OrderedInput([self.pipeline], self.reorder_wait)
-        self._last_bucket = None
+        self._slots.reset()
         self._newest = stamp
         self._latest = None
 
@@ -322,19 +323,6 @@ class EstimatorNode:
             return self.rejected[key]
 
     # -------------------------------------------------------------------- output
-    def _due(self, stamp: float) -> bool:
-        """Whether an estimate stamped ``stamp`` (s) is published: the first of each
-        1 / publish_rate slot of message time is (asked of each estimate in order)."""
-        rate = self.config.publish_rate
-        if rate > 0.0:
-            bucket = math.floor(stamp * rate)
-            if self._last_bucket is not None and bucket < self._last_bucket - rate:
-                self._last_bucket = None        # the clock jumped back over a second: start over
-            if self._last_bucket is not None and bucket <= self._last_bucket:
-                return False
-            self._last_bucket = bucket
-        return True
-
     def _publish(self, est: Estimate) -> None:
         """Publish an estimate that is due: Odometry, and the pose and TF where configured."""
         self.odom_pub.publish(convert.odometry_from_estimate(
