@@ -39,7 +39,7 @@ from diffbot.types import NO_RATE_COVARIANCE, BodyTwist, Estimate, ImuRates, Imu
 _NO_MOUNTS = np.zeros((0, 3))
 _WIDTH = 13                    # columns of the IMU's row, the widest
 _BATCH = 64                    # readings a feed's buffers hold at first
-MAX_HELD = 1000                # readings held back at most (stamps that never open a slot)
+_MAX_HELD = 1000                # readings held back at most (stamps that never open a slot)
 _DOOR_REASONS = ekf_batch.REASONS[:ekf_batch.ENCODERS_LATE]   # the Pipeline's own; then its filter's
 
 
@@ -112,7 +112,7 @@ class CompiledPipeline:
             self._rows = np.concatenate([self._rows[:start], np.empty((2 * end - start, _WIDTH))])
             self._codes = np.concatenate([self._codes[:start], np.empty(2 * end - start, np.int64)])
         rows, codes = self._rows, self._codes
-        opens = not isinstance(due, PublishSlots) or end >= MAX_HELD
+        opens = not isinstance(due, PublishSlots) or end >= _MAX_HELD
         for i, (kind, reading) in enumerate(readings, start):
             if kind == 'wheels':
                 codes[i] = WHEELS

@@ -126,11 +126,18 @@ def supports(pipeline: Pipeline) -> bool:
         return True
     if not (isinstance(estimator, FilterFusion) and estimator.sensors.selections()['imu_orientation'] is None):
         return False
-    if isinstance(estimator.filter, PaperEkf):    # what PaperEkf.update takes of the encoders
+    if isinstance(estimator.filter, PaperEkf):
         encoders = estimator.sensors.selections()['encoders']
-        return encoders is None or {'v_right', 'v_left'} <= set(encoders.quantities) or \
-            {'v', 'omega'} <= set(encoders.quantities)
+        return encoders is None or _paper_encoders(encoders.quantities) is not None
     return isinstance(estimator.filter, Ekf)
+
+
+def _paper_encoders(quantities: tuple) -> Optional[str]:
+    """What PaperEkf.update takes of the encoders' fused quantities: 'wheels' (v_right and
+    v_left), else 'body' (v and omega); None for neither pair (it counts them unsupported)."""
+    if {'v_right', 'v_left'} <= set(quantities):
+        return 'wheels'
+    return 'body' if {'v', 'omega'} <= set(quantities) else None
 
 
 def setup(pipeline: Pipeline) -> Setup:
@@ -164,7 +171,7 @@ def setup(pipeline: Pipeline) -> Setup:
             estimator=PAPER, x0=filt.x.copy(), P0=filt.P.copy(), paper_period=float(c.period), paper_l=float(filt.l),
             paper_process_noise=float(c.process_noise), paper_encoder_variance=float(c.encoder_variance),
             paper_gyro_variance=float(c.gyro_variance), paper_gyro_gain=float(gyro_gain(c, filt.l)),
-            paper_encoders_as_body=bool(enc and not {'v_right', 'v_left'} <= set(enc.quantities)), **models, **door)
+            paper_encoders_as_body=bool(enc) and _paper_encoders(enc.quantities) == 'body', **models, **door)
     c = filt.config
     none = np.zeros((0, filt.n))
     return _UNUSED._replace(
