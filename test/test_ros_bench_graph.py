@@ -110,8 +110,9 @@ def test_match_takes_the_nearest_stamp_within_the_tolerance():
 @pytest.fixture(scope='module')
 def running_graph():
     """The bench's graph, driving, with the probe's latencies of 2 s; its topic types; the
-    plant's pace before and after it was stopped (SIGSTOP) for 0.6 s; the plant's CPU seconds
-    over 2 s after the master was stopped and the plant stopped for 0.6 s again."""
+    plant's pace before and after it was stopped (SIGSTOP) for 0.6 s, and the latencies of 2 s
+    after that; the plant's CPU seconds over 2 s after the master was stopped and the plant
+    stopped for 0.6 s again."""
     ros_environment()
     with bench_graph.graph('test') as g:
         path = bench_graph.bench_trajectory(g.folder, 40.0)
@@ -128,6 +129,7 @@ def running_graph():
         while bench_graph.plant_pace(g) == pace[0] and time.monotonic() < deadline:
             time.sleep(0.1)
         pace.append(bench_graph.plant_pace(g))
+        lat_after = bench_graph.record_latencies(g, 2.0)
         g.core.stop()                                # the master gone, the plant falls behind again
         os.kill(plant, signal.SIGSTOP)
         time.sleep(0.6)
@@ -136,7 +138,7 @@ def running_graph():
         cpu = bench_graph.cpu_seconds(plant)
         time.sleep(2.0)
         loop_cpu = bench_graph.cpu_seconds(plant) - cpu   # its loop steps the simulator (10-15 % of a core)
-    return lat, dict(types), pace, loop_cpu
+    return lat, dict(types), (pace, lat_after), loop_cpu
 
 
 def test_every_estimate_and_command_of_the_running_graph_is_attributed(running_graph):
@@ -156,12 +158,21 @@ def test_cmd_vel_stays_a_twist_and_the_stamped_copy_is_a_twist_stamped(running_g
 
 
 def test_the_plant_counts_how_far_it_fell_behind_its_pace_and_the_bench_reports_it(running_graph):
-    _, _, (before, after), _ = running_graph
+    _, _, ((before, after), _), _ = running_graph
     assert after['resets'] >= before['resets'] + 1
     assert after['behind'] - before['behind'] >= 0.5           # stopped for 0.6 s
     figure = bench_graph._pace_figure(before, after)
     assert figure.samples == [after['behind']]
     assert f'{after["resets"] - before["resets"]} of them during the latency window' in figure.note
+
+
+def test_after_falling_behind_the_plant_stamps_the_present_and_the_controller_drives_on(running_graph):
+    """Stamps left 0.6 s in the past would make every estimate older than the controller's
+    pose_timeout (0.5 s): it would hold still for good."""
+    _, _, (_, lat), _ = running_graph
+    for topic in ('joint_states', 'imu'):
+        assert np.median(lat.delivery[topic]) < 200 * MS, topic
+    assert len(lat.command_from_stamp) >= 20 and lat.command_from_stamp.max() < 500 * MS
 
 
 def test_the_plant_goes_on_when_it_falls_behind_while_the_master_is_gone(running_graph):

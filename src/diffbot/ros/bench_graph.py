@@ -457,13 +457,13 @@ def plant_pace(g: Graph) -> dict:
 
 
 def _pace_figure(before: dict, after: dict) -> Figure:
-    """How far the plant's stamps trail the wall clock at the end: the 'sensor stamp ->' figures
-    include that offset (the shares after receipt, in their notes, do not)."""
+    """How much wall time the plant lost to a busy machine in the run: its sensors were silent
+    that long (its stamps then skip ahead to the present: ros/plant_sim_node.py)."""
     during = after['resets'] - before['resets']
     return Figure('Latency', 'simulated plant: behind its pace', 's', [after['behind']],
                   note=f'fell behind {after["resets"]} times in the run, {during} of them during the '
-                       f'latency window ({after["behind"] - before["behind"]:.3f} s); the stamps trail '
-                       f'the wall clock by this much, which the stamp -> received figures include')
+                       f'latency window ({after["behind"] - before["behind"]:.3f} s); its sensors were '
+                       f'silent that long, then stamped the present again')
 
 
 def _p50_p99(values: list) -> str:

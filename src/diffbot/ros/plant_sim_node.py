@@ -30,8 +30,10 @@ simulated time and is published on /clock (faster than real time is allowed); ot
 time is the wall clock at start-up + the simulated time (real_time_factor must be 1). If the
 machine cannot keep the pace, simulated time slows down rather than jumping: each time the loop
 is more than MAX_LAG behind, the pace starts again from the present, it says so in the log, and
-``~pace`` counts it ({resets: how many times, behind: s of wall time dropped in all}: on the wall
-clock the stamps trail the present by that much from then on; the bench reads it).
+``~pace`` counts it ({resets: how many times, behind: s of wall time dropped in all}; the bench
+reads it). On the wall clock the stamps then skip ahead to the present, as a robot's whose
+drivers stalled for that long: stamps left trailing the present would make every estimate look
+that old, and a controller holds on a pose older than its pose_timeout.
 """
 from __future__ import annotations
 
@@ -133,6 +135,8 @@ class PlantSimNode:
                 time.sleep(-lag)
             elif lag > MAX_LAG:                 # fell behind: slow simulated time down instead
                 wall0, sim0 = time.monotonic(), t
+                if not self.use_sim_time:
+                    self._offset += lag         # the stamps stay the present (module docstring)
                 self._fell_behind(lag)
             try:
                 self._step(t)
@@ -142,8 +146,9 @@ class PlantSimNode:
     def _fell_behind(self, lag: float) -> None:
         self.pace = {'resets': self.pace['resets'] + 1, 'behind': self.pace['behind'] + lag}
         self._pace_changed.set()
+        skipped = '' if self.use_sim_time else '; the stamps skip ahead to the present'
         rospy.logwarn_throttle(10.0, f'simulated plant: {lag:.3f} s behind its pace (the machine is too '
-                                     f'busy); simulated time slowed down, {self.pace["behind"]:.3f} s '
+                                     f'busy); simulated time slowed down{skipped}, {self.pace["behind"]:.3f} s '
                                      f'in all ({self.pace["resets"]} times)')
 
     def _report_pace(self) -> None:
