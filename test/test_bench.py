@@ -24,7 +24,8 @@ def quick(tmp_path_factory):
 
 
 def test_quick_bench_measures_every_figure(quick):
-    figures, ratios = quick
+    figures, ratios, failed = quick
+    assert failed == {}
     sections = {}
     for f in figures:
         sections.setdefault(f.section, []).append(f)
@@ -42,7 +43,7 @@ def test_quick_bench_measures_every_figure(quick):
 
 
 def test_report_has_a_row_per_figure_and_comparison(quick, tmp_path):
-    figures, ratios = quick
+    figures, ratios, _ = quick
     text = bench.report(figures, ratios, bench.QUICK, quick=True)
     for f in figures:
         assert f'| {f.name} |' in text
@@ -60,6 +61,25 @@ def test_cli_writes_the_report(tmp_path, monkeypatch):
     args = parser.parse_args(['bench', '--quick', '--out', str(out)])
     assert args.func(args) == 0
     assert out.read_text().startswith('# Benchmark') and 'lqr_paper / lqr' in out.read_text()
+
+
+def test_a_section_that_fails_is_reported_and_the_others_measured(tmp_path, monkeypatch, capsys):
+    import argparse
+    from diffbot.cli import bench as bench_cli
+
+    def bench_ros_graph(size):
+        raise RuntimeError('the controller did not start driving within 120 s (logs in /tmp/x)\nmore')
+    parser = argparse.ArgumentParser()
+    bench_cli.add_parsers(parser.add_subparsers())
+    monkeypatch.setattr(bench, 'SECTIONS', (bench_ros_graph, bench.bench_controllers))
+    out = tmp_path / 'bench.md'
+    args = parser.parse_args(['bench', '--quick', '--out', str(out)])
+    assert args.func(args) == 1
+    text = out.read_text()
+    assert 'lqr_paper / lqr' in text
+    assert '| ros_graph | the controller did not start driving within 120 s (logs in /tmp/x) |' in text
+    err = capsys.readouterr().err
+    assert 'diffbot bench: ros_graph not measured: the controller did not start' in err and 'Traceback' not in err
 
 
 def test_dense_reference_computes_what_the_ekf_computes():

@@ -25,12 +25,14 @@ def run(args) -> int:
     out = Path(args.out) if args.out else RESULTS / default
 
     def progress(name):
-        print(f'bench: {name.removeprefix("bench_")} ...', file=sys.stderr, flush=True)
+        print(f'bench: {name} ...', file=sys.stderr, flush=True)
 
-    figures, ratios = run_bench(size, args.bag_dir, progress)
-    text = report(figures, ratios, size, args.quick)
+    figures, ratios, failed = run_bench(size, args.bag_dir, progress)
+    text = report(figures, ratios, size, args.quick, failed)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
     print(text)
     print(f'wrote {out}')
-    return 0
+    for name, why in failed.items():
+        print(f'diffbot bench: {name} not measured: {why}', file=sys.stderr)
+    return 1 if failed else 0
