@@ -283,7 +283,7 @@ def bench_ekf(size: BenchSize) -> tuple[list, list]:
              'filterpy': run_filterpy}
     notes = {'ekf': "diffbot's EKF (6 states, Joseph form, gating)",
              'ekf_dense': 'the same model written densely as the original code (np.linalg.inv per update)',
-             'ekf_paper': "the paper's filter as its code ran it (5 states, eqs 8-12, inv per update), its step compiled by numba",
+             'ekf_paper': "the paper's filter as its code ran it (5 states, eqs 8-12, inv per update), its step compiled (ekf_paper.paper_step)",
              'filterpy': "filterpy's ExtendedKalmanFilter on diffbot's model (no gate)"}
     figures = {n: Figure('EKF step', f'{n}: predict + encoder update + gyro update', 'us', note=notes[n])
                for n in names}
