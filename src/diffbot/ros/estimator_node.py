@@ -76,7 +76,7 @@ from diffbot.ros.watchdog import publisher
 from diffbot.types import Estimate
 
 INBOX_FACTOR = 5               # readings the inbox holds: this many subscriber queues
-HEALTH_PERIOD = 0.1            # s of wall time between health evaluations (published when due)
+HEALTH_PERIOD = 0.25           # s of wall time between health evaluations (published when due: a change of level within this)
 MOVING = 1e-3                  # m/s or rad/s: a command above this should make the wheels turn
 
 #: Which input stream a rejection key (``prefix/reason``) of the pipeline or its filter is about.
