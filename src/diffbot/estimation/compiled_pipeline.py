@@ -95,8 +95,7 @@ class CompiledPipeline:
 
     @mount.setter
     def mount(self, mount: ImuMount) -> None:
-        if self._held:
-            self._run_held()                     # the readings so far, with the mount they came with
+        self._catch_up()                         # the readings so far, with the mount they came with
         self._mount = mount
         self._state[ekf_batch.Z_ROW_AT:ekf_batch.Z_ROW_AT + 3] = mount.z_row
 
@@ -130,6 +129,11 @@ class CompiledPipeline:
             opens = opens or (math.isfinite(reading.stamp) and due.opens(reading.stamp))
         self._held, self._held_due = end, due
         return out + self._run_held() if opens else out
+
+    def _catch_up(self) -> None:
+        """Run the readings held, if any (none of their estimates is due: the module docstring)."""
+        if self._held:
+            self._run_held()
 
     def _run_held(self) -> list[Estimate]:
         """Run the readings held through the kernel; the estimates their due accepts."""
@@ -172,8 +176,7 @@ class CompiledPipeline:
         return out[-1] if out else None
 
     def latest(self) -> Optional[Estimate]:
-        if self._held:
-            self._run_held()
+        self._catch_up()
         if self._latest is None and self._latest_row is not None:
             self._latest = self._estimate(self._latest_row)
         return self._latest
@@ -181,15 +184,13 @@ class CompiledPipeline:
     @property
     def rejections(self) -> Counter:
         """All rejections, by the Pipeline's keys: the door's and the filter's."""
-        if self._held:
-            self._run_held()
+        self._catch_up()
         return Counter(ekf_batch.rejections(self._counts))
 
     @property
     def stats(self) -> InputStats:
         """The readings let in and the door's rejections, as Pipeline.stats."""
-        if self._held:
-            self._run_held()
+        self._catch_up()
         accepted = dict(zip(ekf_batch.ACCEPTED, self._counts[ekf_batch.N_REASONS:].tolist()))
         door = {k: v for k, v in ekf_batch.rejections(self._counts).items() if k in _DOOR_REASONS}
         return InputStats(Counter({k: v for k, v in accepted.items() if v}), Counter(door))

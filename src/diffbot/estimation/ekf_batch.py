@@ -314,10 +314,8 @@ def _run(order, code, row, wheels, imu, commands, mounts, setup_fields, x, P, st
             continue
         if has_last and stamp < last_stamp - s.door_clock_jump_back:
             counts[CLOCK_JUMPED_BACK] += 1
-            x[:], P[:, :] = s.x0, s.P0                 # Ekf.reset(None), PaperEkf.reset(None)
+            _reset(s, x, P, state)                     # the estimator's reset(None)
             has_t = False
-            command[:] = 0.0 if s.estimator == PAPER else math.nan
-            state[PAPER_AT], state[PAPER_AT + 3] = 0.0, 0.0
             has_ref, consecutive = False, 0            # WheelMotionTracker.reset
             has_last = False
         last_stamp = stamp if not has_last else max(last_stamp, stamp)
@@ -389,10 +387,8 @@ def _run(order, code, row, wheels, imu, commands, mounts, setup_fields, x, P, st
             if not has_t:
                 has_t, t = True, stamp
             if stamp < t - PAPER_CLOCK_JUMP_BACK:
-                x[:], P[:, :] = s.x0, s.P0
+                _reset(s, x, P, state)                 # PaperEkf.reset(stamp)
                 t = stamp
-                command[:] = 0.0
-                state[PAPER_AT], state[PAPER_AT + 3] = 0.0, 0.0
             if kind == IMU:
                 state[PAPER_AT + 3], paper_gyro[0] = 1.0, z[0]
             elif s.paper_encoders_as_body and still < s.standstill_readings:    # v and omega fused
@@ -406,17 +402,15 @@ def _run(order, code, row, wheels, imu, commands, mounts, setup_fields, x, P, st
                            s.paper_process_noise, s.paper_encoder_variance, s.paper_gyro_variance,
                            s.paper_gyro_gain)
                 t += s.paper_period
-            e = estimates[n_estimates]                 # PaperEkf.estimate
-            e[0], e[1], e[2], e[3], e[4], e[5], e[6] = t, x[0], x[1], x[2] + COURSE_FRAME_OFFSET, P[0, 0], P[1, 1], P[2, 2]
-            n_estimates += 1
+            n_estimates = _record(estimates, n_estimates, t, x, P, False)
+            estimates[n_estimates - 1, 3] += COURSE_FRAME_OFFSET    # PaperEkf.estimate: REP-103's heading
             continue
         # Ekf.update: _advance_to, then fuse
         if not has_t:
             has_t, t = True, stamp
         elif t - stamp > s.filter_clock_jump_back:
-            x[:], P[:, :] = s.x0, s.P0                 # Ekf.reset(stamp)
+            _reset(s, x, P, state)                     # Ekf.reset(stamp)
             t = stamp
-            command[:] = math.nan
         elif t - stamp > s.reorder_tolerance:
             counts[late] += 1
             continue
@@ -432,6 +426,15 @@ def _run(order, code, row, wheels, imu, commands, mounts, setup_fields, x, P, st
     state[9], state[10], state[11], state[12] = has_ref, ref_stamp, ref_left, ref_right
     state[13], state[14] = consecutive, still
     return estimates, n_estimates, stopped_at
+
+
+@njit(cache=True)
+def _reset(s, x, P, state):
+    """An estimator's reset (Ekf, PaperEkf, DeadReckoning): the initial state, no command (the
+    paper's filter: a command of zero), no encoder or gyro reading kept by the paper's filter."""
+    x[:], P[:, :] = s.x0, s.P0
+    state[COMMAND_AT:COMMAND_AT + 2] = 0.0 if s.estimator == PAPER else math.nan
+    state[PAPER_AT], state[PAPER_AT + 3] = 0.0, 0.0
 
 
 @njit(cache=True)

@@ -99,9 +99,7 @@ class SubscriberWatchdog:
         """One check (the topics of the subscriptions made again), asking ``master``
         (rosgraph.Master) for the published topics only while a subscription has no connection."""
         if all(sub.connections() for sub in self.subscriptions):
-            for sub in self.subscriptions:          # what check() would do
-                sub.idle_checks = 0
-            return []
+            return self.check(set())                # nothing to compare: the counts start over
         try:
             published = {name for name, _ in master.getPublishedTopics('')}
         except Exception as exc:  # master unreachable: nothing to compare against
