@@ -38,7 +38,7 @@ from diffbot.types import NO_RATE_COVARIANCE, BodyTwist, Estimate, ImuRates, Imu
 
 _NO_MOUNTS = np.zeros((0, 3))
 _WIDTH = 13                    # columns of the IMU's row, the widest
-_BATCH = 64                    # readings a feed's buffers hold at first
+_PADDING = (0.0,) * (_WIDTH - 3)   # after a wheels' or a command's three columns
 _MAX_HELD = 1000                # readings held back at most (stamps that never open a slot)
 _DOOR_REASONS = ekf_batch.REASONS[:ekf_batch.ENCODERS_LATE]   # the Pipeline's own; then its filter's
 
@@ -80,9 +80,8 @@ class CompiledPipeline:
         self._x, self._P = setup.x0.copy(), setup.P0.copy()
         self._state = ekf_batch.initial_state(setup)
         self._counts = np.zeros(ekf_batch.N_COUNTS, np.int64)
-        self._rows = np.empty((_BATCH, _WIDTH))     # the readings held and fed (imu_row's columns)
-        self._codes = np.empty(_BATCH, np.int64)
-        self._held = 0                              # readings in the rows not run yet
+        self._rows: list[tuple] = []                # the readings held (imu_row's columns)
+        self._codes: list[int] = []                 # their kinds (replay_order's codes)
         self._held_due = None                       # the due of the readings held
         self.mount = pipeline.mount
         self._latest: Optional[Estimate] = None
@@ -104,51 +103,54 @@ class CompiledPipeline:
         step) are made only of the estimates whose stamp ``due`` accepts (all without it). A
         PublishSlots ``due`` lets readings that cannot give a due estimate wait (the module's
         docstring)."""
-        out = self._run_held() if self._held and due is not self._held_due else []
-        start = self._held
-        end = start + len(readings)
-        if end > len(self._rows):
-            self._rows = np.concatenate([self._rows[:start], np.empty((2 * end - start, _WIDTH))])
-            self._codes = np.concatenate([self._codes[:start], np.empty(2 * end - start, np.int64)])
+        out = self._run_held() if self._rows and due is not self._held_due else []
         rows, codes = self._rows, self._codes
-        opens = not isinstance(due, PublishSlots) or end >= _MAX_HELD
-        for i, (kind, reading) in enumerate(readings, start):
+        start = len(rows)
+        opens = not isinstance(due, PublishSlots) or len(rows) + len(readings) >= _MAX_HELD
+        for kind, reading in readings:
             if kind == 'wheels':
-                codes[i] = WHEELS
-                rows[i, :3] = reading.stamp, reading.left, reading.right
+                codes.append(WHEELS)
+                rows.append((reading.stamp, reading.left, reading.right) + _PADDING)
             elif kind == 'imu':
-                codes[i] = IMU
-                rows[i] = imu_row(reading)
+                codes.append(IMU)
+                rows.append(imu_row(reading))
             elif kind == 'cmd_vel':                 # gives no estimate
-                codes[i] = COMMAND
-                rows[i, :3] = reading.stamp, reading.v, reading.omega
+                codes.append(COMMAND)
+                rows.append((reading.stamp, reading.v, reading.omega) + _PADDING)
                 continue
             else:
-                self._held = start
+                del rows[start:], codes[start:]
                 raise ValueError(f'the compiled pipeline takes no {kind!r} readings')
             opens = opens or (math.isfinite(reading.stamp) and due.opens(reading.stamp))
-        self._held, self._held_due = end, due
+        self._held_due = due
         return out + self._run_held() if opens else out
 
     def _catch_up(self) -> None:
         """Run the readings held, if any (none of their estimates is due: the module docstring)."""
-        if self._held:
+        if self._rows:
             self._run_held()
 
     def _run_held(self) -> list[Estimate]:
         """Run the readings held through the kernel; the estimates their due accepts."""
-        k, self._held, due = self._held, 0, self._held_due
-        rows = self._rows
+        due = self._held_due
         # one table serves as the wheels', the IMU's and the commands' (the kernel reads each
         # kind's columns of its row)
-        order = np.arange(k)                     # as given; reading i in row i
+        rows = np.array(self._rows, dtype=float).reshape(-1, _WIDTH)
+        codes = np.array(self._codes, dtype=np.int64)
+        self._rows, self._codes = [], []
+        order = np.arange(codes.size)            # as given; reading i in row i
         estimates, n, _ = ekf_batch._run(
-            order, self._codes, order, rows, rows, rows, _NO_MOUNTS, self._setup, self._x, self._P, self._state,
+            order, codes, order, rows, rows, rows, _NO_MOUNTS, self._setup, self._x, self._P, self._state,
             self._counts, True, False)
-        if n:
-            self._latest_row = estimates[n - 1]
-            self._latest = None
-        return [self._estimate(e) for e in estimates[:n] if due is None or due(e[0])]
+        if not n:
+            return []
+        self._latest_row = estimates[n - 1]
+        self._latest = None
+        if due is None:
+            return [self._estimate(e) for e in estimates[:n]]
+        if isinstance(due, PublishSlots):
+            return [self._estimate(estimates[i]) for i in due.select(estimates[:n, 0].tolist())]
+        return [self._estimate(e) for e in estimates[:n] if due(e[0])]
 
     def _estimate(self, row: np.ndarray) -> Estimate:
         """The Estimate of a kernel's full row (t, x, P flattened; dead reckoning's twist)."""

@@ -211,9 +211,10 @@ class Pipeline:
 class PublishSlots:
     """A ``due`` for ``feed``: the first estimate of each 1 / ``rate`` s slot of message time
     is due (every estimate with a rate of 0). Called with each estimate's stamp (s) in order, it
-    says whether that one is due and takes its slot; ``opens(stamp)`` says whether an estimate
-    of that stamp would be, taking nothing. A stamp more than a second's slots behind the last
-    one taken (a clock that jumped back) starts the slots over."""
+    says whether that one is due and takes its slot; ``select(stamps)`` does so for several in
+    order; ``opens(stamp)`` says whether an estimate of that stamp would be, taking nothing. A
+    stamp more than a second's slots behind the last one taken (a clock that jumped back)
+    starts the slots over."""
 
     def __init__(self, rate: float):
         self.rate = rate
@@ -223,17 +224,29 @@ class PublishSlots:
         self.last = None
 
     def opens(self, stamp: float) -> bool:
-        if self.rate <= 0.0 or self.last is None:
-            return True
-        slot = math.floor(stamp * self.rate)
-        return slot > self.last or slot < self.last - self.rate
+        return self.rate <= 0.0 or _opens(math.floor(stamp * self.rate), self.last, self.rate)
 
     def __call__(self, stamp: float) -> bool:
-        if not self.opens(stamp):
-            return False
-        if self.rate > 0.0:
-            self.last = math.floor(stamp * self.rate)
-        return True
+        return bool(self.select((stamp,)))
+
+    def select(self, stamps) -> list[int]:
+        """The positions in ``stamps`` (s, in order) of the estimates that are due."""
+        rate, last = self.rate, self.last
+        if rate <= 0.0:
+            return list(range(len(stamps)))
+        due = []
+        for i, stamp in enumerate(stamps):
+            slot = math.floor(stamp * rate)
+            if _opens(slot, last, rate):
+                last = slot
+                due.append(i)
+        self.last = last
+        return due
+
+
+def _opens(slot: int, last: Optional[int], rate: float) -> bool:
+    """Whether ``slot`` opens after ``last`` was taken (PublishSlots)."""
+    return last is None or slot > last or slot < last - rate
 
 
 def make_pipeline(name: str, geometry: Optional[RobotGeometry] = None,
