@@ -23,6 +23,7 @@ import math
 import re
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -145,3 +146,44 @@ def test_pid_on_the_ekf_completes_the_paper_trajectory_with_the_estimators_class
     assert metrics.goal_distance <= 0.05
     assert metrics.rms_cross_track < 0.03
     assert pipelines(tmp_path / 'launch.log') == {'ekf': 'classes', 'dead_reckoning': 'classes'}
+
+
+def test_the_ekf_broadcasts_odom_to_base_link_with_its_pose_while_tf_has_a_listener(tmp_path):
+    """REP-105: the EKF node sends odom -> base_link with the pose it publishes, at the same
+    stamps; it builds the transform only while /tf has a subscriber (here the recorder)."""
+    from rosbags.rosbag1 import Reader
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    from diffbot.ros.launcher import Process, RosLaunch
+    bag = tmp_path / 'tf.bag'
+    with ros_graph(tmp_path) as env:
+        launch = RosLaunch('sim.launch', {'real_time_factor': RTF, 'rviz': False}, env, tmp_path / 'launch.log')
+        record = None
+        try:
+            time.sleep(15.0)              # the nodes start and the estimates flow
+            record = Process(['rosbag', 'record', '-O', str(bag), '/tf', '/robot_pose_ekf'], env,
+                             tmp_path / 'record.log')
+            time.sleep(8.0)
+            assert launch.running and not launch.died_nodes(), launch.output()[-3000:]
+        finally:
+            if record is not None:
+                record.stop()
+            launch.stop()
+    poses, transforms = {}, {}
+    store = get_typestore(Stores.ROS1_NOETIC)
+    with Reader(bag) as reader:
+        for conn in reader.connections:             # tf2_msgs is not among the store's own types
+            store.register(get_types_from_msg(conn.msgdef.data, conn.msgtype))
+        for conn, _, raw in reader.messages():
+            msg = store.deserialize_ros1(raw, conn.msgtype)
+            if conn.topic == '/robot_pose_ekf':
+                poses[msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec] = msg.pose.pose
+            else:
+                for t in msg.transforms:
+                    if (t.header.frame_id, t.child_frame_id) == ('odom', 'base_link'):
+                        transforms[t.header.stamp.sec + 1e-9 * t.header.stamp.nanosec] = t.transform
+    common = sorted(set(poses) & set(transforms))
+    assert len(poses) > 100 and len(common) >= 0.9 * len(poses), (len(poses), len(transforms), len(common))
+    for stamp in common:
+        p, t = poses[stamp], transforms[stamp]
+        assert (t.translation.x, t.translation.y) == pytest.approx((p.position.x, p.position.y), abs=1e-9)
+        assert (t.rotation.z, t.rotation.w) == pytest.approx((p.orientation.z, p.orientation.w), abs=1e-9)

@@ -20,7 +20,7 @@ counted, 'wrong_type'), cmd_vel
 (geometry_msgs/Twist, stamped on arrival with this node's clock, as a bag records it), and the
 odometry topic when set.
 Publishes: nav_msgs/Odometry, pose in odom (origin at the robot's start) and twist in base_link,
-with their covariances; at most ``publish_rate`` estimates per second of message time (the
+with their covariances (and the TF, built while /tf has a subscriber); at most ``publish_rate`` estimates per second of message time (the
 first of each slot: diffbot.estimation.pipeline.PublishSlots; the compiled pipeline runs the
 readings between two of them in one call); and /diagnostics (below).
 
@@ -331,7 +331,7 @@ class EstimatorNode:
         if self.combined_pub is not None:
             self.combined_pub.publish(convert.pose_with_covariance_from_estimate(
                 est, self.frames.odom, self.config.planar_variance))
-        if self.tf is not None:
+        if self.tf is not None and self.tf.pub_tf.get_num_connections():    # built only for a listener
             self.tf.sendTransform(convert.transform_from_pose(
                 est.stamp, est.pose, self.frames.odom, self.frames.base_link))
 
