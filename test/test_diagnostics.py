@@ -3,6 +3,7 @@ say about streams whose faults are made up here, reading by reading.
 
 Times are seconds of a made-up clock; a 100 Hz stream has readings 0.01 s apart.
 """
+import dataclasses
 import math
 
 import numpy as np
@@ -107,6 +108,10 @@ def test_readings_at_the_range_are_saturated_counted_and_reported_for_a_window()
     assert m2.health(2.3).level in (Level.WARN, Level.ERROR)   # silent by now, still reported
     m2.reading(2.3, 2.3, (0.1, 0.0, 1.0), (0.1, 0.0, 1.0))
     assert m2.health(2.3).value('saturated_in_window') == '0' and m2.saturated == 20
+    # either sign, an integer level, a NaN beside a clipped value
+    m3 = SensorMonitor('/imu/data', dataclasses.replace(CONFIG, clip_level=9))
+    assert [m3.reading(3.0 + 0.01 * i, None, (), r) for i, r in enumerate(
+        [(0.0, -9.0), (math.nan, 9.5), (math.nan, 8.9), (8.99,)])] == [SATURATED, SATURATED, None, None]
 
 
 def test_rejections_above_the_allowed_share_warn_and_name_the_reason():

@@ -141,6 +141,11 @@ class DiagnosticsConfig:
             raise ValueError(f'clock_stall must be positive, got {self.clock_stall!r}')
 
 
+def _reaches(values: Sequence[float], level: float) -> bool:
+    """Whether any of ``values`` has a magnitude of ``level`` or more (NaN has none)."""
+    return any(map(float(level).__le__, map(abs, values)))
+
+
 class SensorMonitor:
     """The health of one input stream; see the module docstring. Thread-safe.
 
@@ -183,9 +188,11 @@ class SensorMonitor:
         Returns FROZEN or SATURATED when the reading should not be used, None otherwise.
         """
         verdict = None
+        config = self.config
         with self._lock:
-            self._start(now)
-            if self._last_arrival is not None and now - self._last_arrival > self.config.silent_after:
+            if self._since is None or now < self._since:
+                self._start(now)
+            if self._last_arrival is not None and now - self._last_arrival > config.silent_after:
                 self._since = now               # back after a silence: its rate counts from now
                 self._arrivals.clear()
             self.received += 1
@@ -194,7 +201,7 @@ class SensorMonitor:
             self._last_delay = now - stamp if stamp is not None else math.nan
             values = tuple(values)
             if values and changing and values == self._values:
-                if now - self._same_since >= self.config.frozen_after:
+                if now - self._same_since >= config.frozen_after:
                     self._is_frozen = True
                     self.frozen += 1
                     verdict = FROZEN
@@ -202,8 +209,7 @@ class SensorMonitor:
                 self._same_since = now
                 self._is_frozen = False
             self._values = values
-            clip = self.config.clip_level
-            if verdict is None and any(abs(v) >= clip for v in ranged):
+            if verdict is None and ranged and _reaches(ranged, config.clip_level):
                 self.saturated += 1
                 self._clipped.append(now)
                 verdict = SATURATED
