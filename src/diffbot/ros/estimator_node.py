@@ -20,9 +20,10 @@ counted, 'wrong_type'), cmd_vel
 (geometry_msgs/Twist, stamped on arrival with this node's clock, as a bag records it), and the
 odometry topic when set.
 Publishes: nav_msgs/Odometry, pose in odom (origin at the robot's start) and twist in base_link,
-with their covariances (and the TF, built while /tf has a subscriber); at most ``publish_rate`` estimates per second of message time (the
-first of each slot: diffbot.estimation.pipeline.PublishSlots; the compiled pipeline runs the
-readings between two of them in one call); and /diagnostics (below).
+with their covariances, and with ``~publish_tf`` the same pose as TF (built only while /tf has a
+subscriber); at most ``publish_rate`` estimates per second of message time (the first of each
+slot: diffbot.estimation.pipeline.PublishSlots; the compiled pipeline runs the readings between
+two of them in one call); and /diagnostics (below).
 
 Each message is converted once in its subscriber's thread and put in the inbox, in arrival
 order; the readings of the inbox are put in stamp order (diffbot.estimation.ordering: how the
