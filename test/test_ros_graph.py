@@ -159,7 +159,11 @@ def test_the_ekf_broadcasts_odom_to_base_link_with_its_pose_while_tf_has_a_liste
         launch = RosLaunch('sim.launch', {'real_time_factor': RTF, 'rviz': False}, env, tmp_path / 'launch.log')
         record = None
         try:
-            time.sleep(15.0)              # the nodes start and the estimates flow
+            deadline = time.monotonic() + 120.0
+            while 'ekf estimator publishing' not in launch.output() and time.monotonic() < deadline:
+                assert launch.running, launch.output()[-3000:]
+                time.sleep(0.5)
+            time.sleep(3.0)               # the plant's sensors reach it
             record = Process(['rosbag', 'record', '-O', str(bag), '/tf', '/robot_pose_ekf'], env,
                              tmp_path / 'record.log')
             time.sleep(8.0)
