@@ -27,8 +27,11 @@ import time
 
 import numpy as np
 import pytest
+from rosbags.rosbag1 import Reader
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from diffbot.cli.demo import read_run, to_world, tracking_metrics
+from diffbot.ros.launcher import Process, RosLaunch
 from diffbot.trajectory import load_trajectory
 from rosgraph_helpers import (REPO, launch_and_wait, ros_environment, ros_graph, scrub_drift,
                               track_factor)
@@ -151,9 +154,6 @@ def test_pid_on_the_ekf_completes_the_paper_trajectory_with_the_estimators_class
 def test_the_ekf_broadcasts_odom_to_base_link_with_its_pose_while_tf_has_a_listener(tmp_path):
     """REP-105: the EKF node sends odom -> base_link with the pose it publishes, at the same
     stamps; it builds the transform only while /tf has a subscriber (here the recorder)."""
-    from rosbags.rosbag1 import Reader
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-    from diffbot.ros.launcher import Process, RosLaunch
     bag = tmp_path / 'tf.bag'
     with ros_graph(tmp_path) as env:
         launch = RosLaunch('sim.launch', {'real_time_factor': RTF, 'rviz': False}, env, tmp_path / 'launch.log')

@@ -106,7 +106,7 @@ class CompiledPipeline:
         out = self._run_held() if self._rows and due is not self._held_due else []
         rows, codes = self._rows, self._codes
         start = len(rows)
-        opens = not isinstance(due, PublishSlots) or len(rows) + len(readings) >= _MAX_HELD
+        opens = not isinstance(due, PublishSlots) or start + len(readings) >= _MAX_HELD
         for kind, reading in readings:
             if kind == 'wheels':
                 codes.append(WHEELS)
@@ -146,11 +146,14 @@ class CompiledPipeline:
             return []
         self._latest_row = estimates[n - 1]
         self._latest = None
+        stamps = estimates[:n, 0].tolist()
         if due is None:
-            return [self._estimate(e) for e in estimates[:n]]
-        if isinstance(due, PublishSlots):
-            return [self._estimate(estimates[i]) for i in due.select(estimates[:n, 0].tolist())]
-        return [self._estimate(e) for e in estimates[:n] if due(e[0])]
+            picked = range(n)
+        elif isinstance(due, PublishSlots):
+            picked = due.select(stamps)
+        else:
+            picked = [i for i, stamp in enumerate(stamps) if due(stamp)]
+        return [self._estimate(estimates[i]) for i in picked]
 
     def _estimate(self, row: np.ndarray) -> Estimate:
         """The Estimate of a kernel's full row (t, x, P flattened; dead reckoning's twist)."""

@@ -76,7 +76,7 @@ class Setup(NamedTuple):
     """Everything the kernel reads, taken from a Pipeline (units as there). Dead reckoning's
     state is its pose, the paper filter's its eq 6 state; each reads its own fields of these
     and the door's (the paper's filter also the sensor models')."""
-    estimator: int                 # EKF or DEAD_RECKONING
+    estimator: int                 # EKF, DEAD_RECKONING or PAPER
     x0: np.ndarray                 # (n,) the initial state
     P0: np.ndarray                 # (n, n) its initial covariance
     model: np.ndarray              # ekf_math.MODEL_PARAMETERS
@@ -124,10 +124,13 @@ def supports(pipeline: Pipeline) -> bool:
     estimator = pipeline.estimator
     if isinstance(estimator, DeadReckoning):
         return True
-    if not (isinstance(estimator, FilterFusion) and estimator.sensors.selections()['imu_orientation'] is None):
+    if not isinstance(estimator, FilterFusion):
+        return False
+    selections = estimator.sensors.selections()
+    if selections['imu_orientation'] is not None:
         return False
     if isinstance(estimator.filter, PaperEkf):
-        encoders = estimator.sensors.selections()['encoders']
+        encoders = selections['encoders']
         return encoders is None or _paper_encoders(encoders.quantities) is not None
     return isinstance(estimator.filter, Ekf)
 
