@@ -189,6 +189,24 @@ def test_what_the_kernel_leaves_to_the_classes():
         assert ekf_batch.supports(make_pipeline('ekf_paper', config=replace(config, sensors=sensors))) == taken, fuse
 
 
+@pytest.mark.parametrize('encoders', [('v_right', 'v_left'), ('v', 'omega'), ()])
+@pytest.mark.parametrize('name', ['ekf', 'dead_reckoning', 'ekf_paper'])
+def test_the_kernel_takes_back_the_very_setup_it_was_packed(name, encoders):
+    """pack and the kernel's _unpack: every field the same value of the same type and shape
+    (an int array stays int, a bool a bool, an empty matrix keeps its columns)."""
+    config = load_estimation_config()
+    sensors = replace(config.sensors, encoders=replace(config.sensors.encoders, fuse=encoders))
+    setup = ekf_batch.setup(make_pipeline(name, config=replace(config, sensors=sensors)))
+    back = ekf_batch._unpack(*ekf_batch.pack(setup))
+    assert back._fields == setup._fields
+    for field, packed, unpacked in zip(setup._fields, setup, back):
+        if isinstance(packed, np.ndarray):
+            assert unpacked.dtype == packed.dtype and unpacked.shape == packed.shape, field
+            np.testing.assert_array_equal(unpacked, packed, err_msg=field)
+        else:
+            assert type(unpacked) is type(packed) and unpacked == packed, field
+
+
 def test_the_kernel_stops_where_a_measurement_would_be_refused():
     """A gyro variance of 0 makes a Measurement the classes refuse (MeasurementError); the kernel
     returns None, so that the replay takes the classes' path, which says so."""

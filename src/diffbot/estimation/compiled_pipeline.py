@@ -73,13 +73,15 @@ class CompiledPipeline:
                              f'or dead reckoning, not {pipeline.name} as configured')
         self.name = pipeline.name
         setup = ekf_batch.setup(pipeline)
-        self._setup = tuple(setup)
+        self._setup = ekf_batch.pack(setup)
         self._dead_reckoning = setup.estimator == ekf_batch.DEAD_RECKONING
         self._turn_track_width = 0.0 if self._dead_reckoning else pipeline.estimator.filter.turn_track_width
         self._n = setup.x0.size
         self._x, self._P = setup.x0.copy(), setup.P0.copy()
         self._state = ekf_batch.initial_state(setup)
         self._counts = np.zeros(ekf_batch.N_COUNTS, np.int64)
+        self._estimates = np.empty((_MAX_HELD, ekf_batch.estimate_width(setup, True)))   # the kernel's, a call's
+        self._positions = np.arange(_MAX_HELD)
         self._rows: list[tuple] = []                # the readings held (imu_row's columns)
         self._codes: list[int] = []                 # their kinds (replay_order's codes)
         self._held_due = None                       # the due of the readings held
@@ -138,13 +140,17 @@ class CompiledPipeline:
         rows = np.array(self._rows, dtype=float).reshape(-1, _WIDTH)
         codes = np.array(self._codes, dtype=np.int64)
         self._rows, self._codes = [], []
-        order = np.arange(codes.size)            # as given; reading i in row i
-        estimates, n, _ = ekf_batch._run(
-            order, codes, order, rows, rows, rows, _NO_MOUNTS, self._setup, self._x, self._P, self._state,
-            self._counts, True, False)
+        if codes.size > len(self._estimates):    # one feed of more than _MAX_HELD readings
+            self._estimates = np.empty((codes.size, self._estimates.shape[1]))
+            self._positions = np.arange(codes.size)
+        order = self._positions[:codes.size]     # as given; reading i in row i
+        estimates = self._estimates
+        n, _ = ekf_batch._run(
+            order, codes, order, rows, rows, rows, _NO_MOUNTS, *self._setup, self._x, self._P, self._state,
+            self._counts, True, False, estimates)
         if not n:
             return []
-        self._latest_row = estimates[n - 1]
+        self._latest_row = estimates[n - 1].copy()      # the next call writes over the table
         self._latest = None
         stamps = estimates[:n, 0].tolist()
         if due is None:

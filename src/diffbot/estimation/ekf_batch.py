@@ -209,12 +209,87 @@ def run(pipeline: Pipeline, order: np.ndarray, code: np.ndarray, row: np.ndarray
     mounts = np.zeros((0, 3)) if mounts is None else mounts
     s = setup(pipeline)
     counts = np.zeros(N_COUNTS, np.int64)
-    estimates, n_estimates, stopped_at = _run(
-        order, code, row, tables['wheels'], tables['imu'], tables['cmd_vel'], mounts, tuple(s),
-        s.x0.copy(), s.P0.copy(), initial_state(s), counts, False, True)
+    estimates = np.empty((order.size, estimate_width(s, False)))
+    n_estimates, stopped_at = _run(
+        order, code, row, tables['wheels'], tables['imu'], tables['cmd_vel'], mounts, *pack(s),
+        s.x0.copy(), s.P0.copy(), initial_state(s), counts, False, True, estimates)
     if stopped_at >= 0:
         return None
     return estimates[:n_estimates], rejections(counts)
+
+
+def estimate_width(s: Setup, full: bool) -> int:
+    """Columns of the kernel's estimates: ESTIMATE_COLUMNS, or with ``full`` t, x and P
+    flattened, and for dead reckoning its twist (TWIST_COLUMNS)."""
+    if not full:
+        return len(ESTIMATE_COLUMNS)
+    n = s.x0.size
+    return 1 + n + n * n + (TWIST_COLUMNS if s.estimator == DEAD_RECKONING else 0)
+
+
+def pack(s: Setup) -> tuple[np.ndarray, np.ndarray]:
+    """The Setup as two flat arrays, (floats, ints), which ``_unpack`` turns back into it inside
+    the kernel: a call that unboxes two arrays costs less to enter than one that unboxes a tuple
+    of 40 fields, 14 of them arrays (docs/performance.md). ints starts with three entries a
+    field, in Setup's order: where its values start (in floats for floats, in ints for integers
+    and booleans) and its shape (1, 1 for a number; rows, 1 for a vector)."""
+    header, floats, integers = [], [], []
+    for value in s:
+        array = np.asarray(value)
+        values = floats if array.dtype.kind == 'f' else integers
+        rows, cols = (array.shape + (1, 1))[:2] if array.ndim else (1, 1)
+        header.append((len(values), rows, cols, array.dtype.kind == 'f'))
+        values.extend(array.ravel().tolist())
+    start = 3 * len(header)         # the integers follow the header
+    ints = [v for at, rows, cols, is_float in header for v in (at if is_float else start + at, rows, cols)]
+    return np.array(floats, dtype=float), np.array(ints + [int(v) for v in integers], dtype=np.int64)
+
+
+@njit(cache=True)
+def _unpack(f, i):
+    """The Setup ``pack`` made f and i of (k: a field's position in Setup)."""
+    return Setup(
+        estimator=_int(i, 0), x0=_vector(f, i, 1), P0=_matrix(f, i, 2), model=_vector(f, i, 3),
+        max_prediction_step=_float(f, i, 4), gate_sigma=_float(f, i, 5), reorder_tolerance=_float(f, i, 6),
+        filter_clock_jump_back=_float(f, i, 7), use_commands=_bool(i, 8), door_clock_jump_back=_float(f, i, 9),
+        track_width=_float(f, i, 10), wheel_radius=_float(f, i, 11), max_wheel_speed=_float(f, i, 12),
+        max_consecutive_rejections=_int(i, 13), metres_per_count=_float(f, i, 14),
+        turn_track_width=_float(f, i, 15), turn_slip_fraction=_float(f, i, 16), encoder_floor=_vector(f, i, 17),
+        standstill_readings=_int(i, 18), standstill_variance=_float(f, i, 19), encoders_fused=_bool(i, 20),
+        encoder_positions=_vector(i, i, 21), encoder_fallback=_vector(f, i, 22), H_encoders=_matrix(f, i, 23),
+        H_standstill=_matrix(f, i, 24), gyro_fused=_bool(i, 25), gyro_use_message_covariance=_bool(i, 26),
+        gyro_fallback=_float(f, i, 27), H_gyro=_matrix(f, i, 28), z_row=_vector(f, i, 29),
+        arc_matrix=_matrix(f, i, 30), right_variance_per_metre=_float(f, i, 31),
+        left_variance_per_metre=_float(f, i, 32), paper_period=_float(f, i, 33), paper_l=_float(f, i, 34),
+        paper_process_noise=_float(f, i, 35), paper_encoder_variance=_float(f, i, 36),
+        paper_gyro_variance=_float(f, i, 37), paper_gyro_gain=_float(f, i, 38),
+        paper_encoders_as_body=_bool(i, 39))
+
+
+@njit(cache=True)
+def _float(f, i, k):
+    return f[i[3 * k]]
+
+
+@njit(cache=True)
+def _int(i, k):
+    return i[i[3 * k]]
+
+
+@njit(cache=True)
+def _bool(i, k):
+    return i[i[3 * k]] != 0
+
+
+@njit(cache=True)
+def _vector(values, i, k):
+    return values[i[3 * k]:i[3 * k] + i[3 * k + 1]]
+
+
+@njit(cache=True)
+def _matrix(f, i, k):
+    at, rows, cols = i[3 * k], i[3 * k + 1], i[3 * k + 2]
+    return f[at:at + rows * cols].reshape(rows, cols)
 
 
 def initial_state(s: Setup) -> np.ndarray:
@@ -257,15 +332,15 @@ def _measure(values, variances, positions, fallback):
 
 
 @njit(cache=True)
-def _run(order, code, row, wheels, imu, commands, mounts, setup_fields, x, P, state, counts, full, stop):
-    """Feed the items ``order`` from the state (x, P, state, counts: updated in place) on; the
-    estimates (rows of ESTIMATE_COLUMNS, or with ``full`` of t, x, P flattened, and for dead
-    reckoning the TWIST_COLUMNS), how many, and with ``stop`` the position in ``order`` of a
-    reading whose measurement is not finite, where the call ended (the classes would raise;
-    -1: none). Without ``stop`` such a reading is counted as its source's numeric rejection
-    and the call goes on. setup_fields: tuple(Setup) (numba
-    takes a plain tuple in a third of a NamedTuple's time: 2.7 against 7 us a call)."""
-    s = Setup(*setup_fields)
+def _run(order, code, row, wheels, imu, commands, mounts, setup_floats, setup_ints, x, P, state, counts, full,
+         stop, estimates):
+    """Feed the items ``order`` from the state (x, P, state, counts: updated in place) on,
+    writing the estimates into ``estimates`` (rows of estimate_width(full) columns, at least
+    order.size of them); how many, and with ``stop`` the position in ``order`` of a reading
+    whose measurement is not finite, where the call ended (the classes would raise; -1: none).
+    Without ``stop`` such a reading is counted as its source's numeric rejection and the call
+    goes on. setup_floats, setup_ints: pack(Setup)."""
+    s = _unpack(setup_floats, setup_ints)
     has_t, t = state[0] != 0.0, state[1]               # Ekf.t (None: has_t False)
     command = state[COMMAND_AT:COMMAND_AT + 2]         # views: written through to state
     z_row = state[Z_ROW_AT:Z_ROW_AT + 3]
@@ -275,8 +350,6 @@ def _run(order, code, row, wheels, imu, commands, mounts, setup_fields, x, P, st
     still = int(state[14])                             # SensorModels._still_readings
     paper_encoders = state[PAPER_AT + 1:PAPER_AT + 3]  # PaperEkf._enc, _gyro (flags before each)
     paper_gyro = state[PAPER_AT + 4:PAPER_AT + 5]
-    width = 1 + x.size + x.size * x.size + (TWIST_COLUMNS if s.estimator == DEAD_RECKONING else 0)
-    estimates = np.empty((order.size, width if full else 7))
     n_estimates = 0
     stopped_at = -1
     gyro_position = np.zeros(1, np.int64)
@@ -428,7 +501,7 @@ def _run(order, code, row, wheels, imu, commands, mounts, setup_fields, x, P, st
     state[0], state[1], state[7], state[8] = has_t, t, has_last, last_stamp
     state[9], state[10], state[11], state[12] = has_ref, ref_stamp, ref_left, ref_right
     state[13], state[14] = consecutive, still
-    return estimates, n_estimates, stopped_at
+    return n_estimates, stopped_at
 
 
 @njit(cache=True)
