@@ -252,3 +252,11 @@ def test_a_damaged_record_ends_the_bag_after_the_messages_before_it(tmp_path):
             items.append(item)
     assert len(items) == 12
     assert_columns_equal_items(path)
+
+
+def test_header_stamp_reads_the_stamp_of_any_message_with_a_header_and_nan_without_one():
+    header = struct.pack('<3I', 7, 1700000000, 250000000) + struct.pack('<I', 4) + b'odom'
+    assert bag_decode.header_stamp(header + b'\x00' * 40) == pytest.approx(1700000000.25, abs=1e-6)
+    assert bag_decode.header_stamp(header[:12]) == pytest.approx(1700000000.25, abs=1e-6)
+    assert math.isnan(bag_decode.header_stamp(header[:11]))
+    assert math.isnan(bag_decode.header_stamp(b''))

@@ -22,6 +22,7 @@ deserialiser followed by ``diffbot.bagio``'s decoders, field for field.
 """
 from __future__ import annotations
 
+import math
 import struct
 from dataclasses import dataclass
 from typing import Callable, Iterator
@@ -327,6 +328,15 @@ def _one_header(buf: bytes) -> tuple[float, str, int]:
     if body > len(buf):
         raise struct.error('frame_id runs past the message')
     return sec + nsec * 1e-9, buf[16:body].decode('utf-8'), body
+
+
+def header_stamp(buf: bytes) -> float:
+    """The stamp (s) of one serialised message that starts with a std_msgs/Header; NaN where the
+    bytes are too short to hold one (the message's own decoding says what is wrong with it)."""
+    if len(buf) < _HEADER.size:
+        return math.nan
+    _, sec, nsec = _HEADER.unpack_from(buf, 0)
+    return sec + nsec * 1e-9
 
 
 def imu_fields(buf: bytes):

@@ -25,15 +25,21 @@ subscriber); at most ``publish_rate`` estimates per second of message time (the 
 slot: diffbot.estimation.pipeline.PublishSlots; the compiled pipeline runs the readings between
 two of them in one call); and /diagnostics (below).
 
-Each message is converted once in its subscriber's thread and put in the inbox, in arrival
-order; the readings of the inbox are put in stamp order (diffbot.estimation.ordering: how the
-topics' threads interleave does not matter; a command counts at its arrival) and fed to the
-pipeline, in the order ``python -m diffbot replay`` uses for a bag, so that online and offline
-estimates agree. One thread at a time feeds, the subscriber thread that finds the feed lock
-free; one that finds it taken leaves its reading to the holder, which looks at the inbox again
-after letting go: no subscriber thread waits for another and no thread is woken per message
-(a worker thread woken for each of the ~370 messages a second cost more than the filter;
-docs/performance.md).
+Each message is put in the inbox with its arrival time, in arrival order. Reading the inbox
+converts each message, counts it in its stream's monitor, puts the readings in stamp order
+(diffbot.estimation.ordering: how the topics' threads interleave does not matter; a command
+counts at its arrival) and feeds them to the pipeline, in the order ``python -m diffbot replay``
+uses for a bag, so that online and offline estimates agree. The inbox is read when a message
+comes that may give an estimate that is due (its header's stamp opens a publish slot), when a
+message without a header comes (a command, odometry), when DEFER_AT_MOST messages wait, and
+before each health evaluation. So the messages between two publications are read together, in
+one warm pass, which costs less than reading each as it comes (docs/performance.md), and every
+estimate that is due is published as soon as its messages are in: a message whose stamp lies in
+a slot already taken can neither be due nor let the ordering release one that is. One thread at
+a time reads, the subscriber thread that finds the feed lock free; one that finds it taken
+leaves its message to the holder, which looks at the inbox again after letting go: no
+subscriber thread waits for another and no thread is woken per message (a worker thread woken
+for each of the ~370 messages a second cost more than the filter).
 
 Health (diffbot.diagnostics, configuration /diffbot/diagnostics): every input topic has a
 monitor (rate, age, delay, rejections; the IMU also frozen and clipped readings, the encoders
@@ -64,6 +70,7 @@ import tf2_ros
 from geometry_msgs.msg import PoseWithCovarianceStamped, Twist
 from nav_msgs.msg import Odometry
 
+from diffbot import bag_decode
 from diffbot.diagnostics import FROZEN, ClockMonitor, Health, Level, SensorMonitor, estimator_health
 from diffbot.estimation import ESTIMATORS, EstimationConfig, compiled_pipeline, make_pipeline
 from diffbot.estimation.pipeline import SENSORS_USED, PublishSlots
@@ -76,7 +83,8 @@ from diffbot.ros.runner import run_node
 from diffbot.ros.watchdog import publisher
 from diffbot.types import Estimate
 
-INBOX_FACTOR = 5               # readings the inbox holds: this many subscriber queues
+INBOX_FACTOR = 5               # messages the inbox holds: this many subscriber queues
+DEFER_AT_MOST = 32             # messages left in the inbox for a later one to read (the module docstring)
 HEALTH_PERIOD = 0.25           # s of wall time between health evaluations (published when due: a change of level within this)
 MOVING = 1e-3                  # m/s or rad/s: a command above this should make the wheels turn
 
@@ -127,7 +135,9 @@ class EstimatorNode:
         self._feed_lock = threading.Lock()       # one reading at a time through ordering and pipeline
         self._slots = PublishSlots(self.config.publish_rate)   # which estimates are published
         self.order = OrderedInput([self.pipeline], self.reorder_wait)
-        self._inbox: deque = deque()             # (stream, stamp, reading) waiting to be fed
+        self._inbox: deque = deque()             # (stream, arrival time, message) waiting to be read
+        self._readers = {'joint_states': self._joint_state, 'imu': self._imu, 'odometry': self._odometry,
+                         'cmd_vel': self._cmd_vel}
         self._inbox_size = INBOX_FACTOR * self.config.queue_size
         self.inbox_max = 0                       # deepest the inbox has been
         self.published = 0                       # estimates published
@@ -180,7 +190,32 @@ class EstimatorNode:
 
     # -------------------------------------------------------------------- inputs
     def on_joint_state(self, msg: rospy.AnyMsg) -> None:
+        self._receive('joint_states', msg, bag_decode.header_stamp(msg._buff))
+
+    def on_imu(self, msg: rospy.AnyMsg) -> None:
+        self._receive('imu', msg, bag_decode.header_stamp(msg._buff))
+
+    def on_odometry(self, msg: Odometry) -> None:
+        self._receive('odometry', msg)
+
+    def on_cmd_vel(self, msg: Twist) -> None:
+        self._receive('cmd_vel', msg, math.nan)
+
+    def _receive(self, stream: str, msg, stamp: float = math.nan) -> None:
+        """Put a message in the inbox with its arrival time; feed the inbox if the message may
+        give an estimate that is due (the module docstring). stamp: s, its header's (NaN:
+        unknown, fed at once)."""
         now = self._now()
+        if len(self._inbox) >= self._inbox_size:    # feeding cannot keep up: drop, count, say so
+            self._count(f'{stream}/backlog')
+            rospy.logwarn_throttle(5.0, f'{self.name}: {len(self._inbox)} readings waiting; '
+                                        f'dropping {stream} messages')
+            return
+        self._inbox.append((stream, now, msg))
+        if stamp != stamp or len(self._inbox) >= DEFER_AT_MOST or self._slots.opens(stamp):
+            self._drain()
+
+    def _joint_state(self, now: float, msg: rospy.AnyMsg) -> None:
         monitor = self.monitors['joint_states']
         try:
             angles = convert.wheel_angles_from_bytes(msg._buff, msg._connection_header.get('md5sum', ''))
@@ -188,10 +223,9 @@ class EstimatorNode:
             monitor.rejected(exc.reason, now)
             return self._reject('joint_states', exc)
         monitor.reading(now, angles.stamp, (angles.left, angles.right), changing=self._moving)
-        self._take('wheels', angles.stamp, angles)
+        self._feed('wheels', angles.stamp, angles)
 
-    def on_imu(self, msg: rospy.AnyMsg) -> None:
-        now = self._now()
+    def _imu(self, now: float, msg: rospy.AnyMsg) -> None:
         monitor = self.monitors['imu']
         try:
             imu = convert.imu_from_bytes(msg._buff, msg._connection_header.get('md5sum', ''), self.compiled)
@@ -207,13 +241,12 @@ class EstimatorNode:
             return
         if self.tf_buffer is not None:
             self._mount_from_tf(imu.frame_id)
-        self._take('imu', sample.stamp, sample)
+        self._feed('imu', sample.stamp, sample)
 
-    def on_odometry(self, msg: Odometry) -> None:
-        now = self._now()
+    def _odometry(self, now: float, msg: Odometry) -> None:
         twist = convert.body_twist_from_odometry(msg)
         self.monitors['odometry'].reading(now, twist.stamp)
-        self._take('odometry', twist.stamp, twist)
+        self._feed('odometry', twist.stamp, twist)
 
     def _mount_from_tf(self, imu_frame: str) -> None:
         """The IMU's mount from TF (base_link -> the IMU's frame), looked up until it is found."""
@@ -229,34 +262,26 @@ class EstimatorNode:
         rospy.loginfo(f'{self.name}: IMU mount from TF {self.frames.base_link} -> {imu_frame}: '
                       f'{self.pipeline.mount.config}')
 
-    def on_cmd_vel(self, msg: Twist) -> None:
-        now = self._now()
+    def _cmd_vel(self, now: float, msg: Twist) -> None:
         if now <= 0.0:          # use_sim_time and no /clock yet
             return
         cmd = convert.body_twist_from_twist(msg, now)
         self.monitors['cmd_vel'].reading(now)
         self._moving = abs(cmd.v) > MOVING or abs(cmd.omega) > MOVING
-        self._take('cmd_vel', now, cmd)
-
-    def _take(self, stream: str, stamp: float, reading) -> None:
-        if len(self._inbox) >= self._inbox_size:    # feeding cannot keep up: drop, count, say so
-            self._count(f'{stream}/backlog')
-            rospy.logwarn_throttle(5.0, f'{self.name}: {len(self._inbox)} readings waiting; '
-                                        f'dropping {stream} readings')
-            return
-        self._inbox.append((stream, stamp, reading))
-        self._drain()
+        self._feed('cmd_vel', now, cmd)
 
     def _drain(self) -> None:
-        """Feed the inbox's readings, oldest first, if no other thread does (the module docstring)."""
+        """Read and feed the inbox's messages, oldest first, if no other thread does (the module
+        docstring)."""
+        read = self._readers
         while self._inbox and self._feed_lock.acquire(blocking=False):
             try:
                 while self._inbox:
-                    stream, stamp, reading = self._inbox.popleft()
+                    stream, now, msg = self._inbox.popleft()
                     depth = len(self._inbox)
                     if depth > self.inbox_max:
                         self.inbox_max = depth
-                    self._feed(stream, stamp, reading)
+                    read[stream](now, msg)
             except rospy.ROSException:      # publishing while shutting down
                 pass
             finally:
@@ -293,8 +318,10 @@ class EstimatorNode:
         self._latest = None
 
     def _pipeline_rejections(self) -> dict:
-        """The pipeline's and the ordering's rejection counts so far (for the diagnostics
-        thread; readings that came while it held the feed lock are fed after)."""
+        """The pipeline's and the ordering's rejection counts so far, the inbox read first (for
+        the diagnostics thread: the monitors then know every message received; messages that
+        came while it held the feed lock are read after)."""
+        self._drain()
         with self._feed_lock:
             counts = self._fed_rejections()
         self._drain()
@@ -305,6 +332,7 @@ class EstimatorNode:
         return {**self.pipeline.rejections, **self.order.rejections}
 
     def _summary(self) -> None:
+        self._drain()
         rejected = dict(Counter(self._fed_rejections()) + self.rejected)
         dropped = ''
         if self.order.dropped_old:
