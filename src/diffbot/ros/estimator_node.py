@@ -30,9 +30,9 @@ converts each message, counts it in its stream's monitor, puts the readings in s
 (diffbot.estimation.ordering: how the topics' threads interleave does not matter; a command
 counts at its arrival) and feeds them to the pipeline, in the order ``python -m diffbot replay``
 uses for a bag, so that online and offline estimates agree. The inbox is read when a message
-comes that may give an estimate that is due (its header's stamp opens a publish slot), when a
-message without a header comes (a command, odometry), when DEFER_AT_MOST messages wait, and
-before each health evaluation. So the messages between two publications are read together, in
+comes that may give an estimate that is due (its header's stamp opens a publish slot, or it has
+none: odometry), when DEFER_AT_MOST messages wait, and before each health evaluation; a command
+waits for the next reading (it gives no estimate, and it keeps its place in arrival order). So the messages between two publications are read together, in
 one warm pass, which costs less than reading each as it comes (docs/performance.md), and every
 estimate that is due is published as soon as its messages are in: a message whose stamp lies in
 a slot already taken can neither be due nor let the ordering release one that is. One thread at
@@ -199,12 +199,12 @@ class EstimatorNode:
         self._receive('odometry', msg)
 
     def on_cmd_vel(self, msg: Twist) -> None:
-        self._receive('cmd_vel', msg, math.nan)
+        self._receive('cmd_vel', msg, None)
 
-    def _receive(self, stream: str, msg, stamp: float = math.nan) -> None:
-        """Put a message in the inbox with its arrival time; feed the inbox if the message may
-        give an estimate that is due (the module docstring). stamp: s, its header's (NaN:
-        unknown, fed at once)."""
+    def _receive(self, stream: str, msg, stamp: Optional[float] = math.nan) -> None:
+        """Put a message in the inbox with its arrival time; read the inbox if the message may
+        give an estimate that is due (the module docstring). stamp: s, its header's; NaN when
+        unknown (read at once), None for a command (it gives no estimate: read with the next)."""
         now = self._now()
         if len(self._inbox) >= self._inbox_size:    # feeding cannot keep up: drop, count, say so
             self._count(f'{stream}/backlog')
@@ -212,7 +212,8 @@ class EstimatorNode:
                                         f'dropping {stream} messages')
             return
         self._inbox.append((stream, now, msg))
-        if stamp != stamp or len(self._inbox) >= DEFER_AT_MOST or self._slots.opens(stamp):
+        if len(self._inbox) >= DEFER_AT_MOST or (stamp is not None and (
+                stamp != stamp or self._slots.opens(stamp))):
             self._drain()
 
     def _joint_state(self, now: float, msg: rospy.AnyMsg) -> None:
