@@ -120,3 +120,40 @@ def test_the_ekf_node_keeps_up_with_a_1khz_imu_and_200hz_encoders(tmp_path):
     assert not np.isnan(every[stamps < stamps.max() - 1.0]).any()
     assert p99 < REORDER_WAIT
     assert last <= first + 0.01
+
+
+SMALL_INBOX_LAUNCH = LAUNCH.replace(
+    '<include file="$(find diffbot)/launch/params.launch"/>',
+    '<include file="$(find diffbot)/launch/params.launch"/>\n'
+    '  <param name="/diffbot/ros/estimator/queue_size" value="1"/>')
+
+
+def test_an_inbox_smaller_than_a_publish_slots_messages_is_read_before_it_is_full(tmp_path):
+    """estimator.queue_size 1: the node's inbox holds 5 messages, fewer than the 7 that come
+    between two publications at the paper's rates (IMU 250 Hz, encoders 100 Hz, 50 estimates a
+    second), which the node otherwise leaves unread until one may give a due estimate. It reads
+    them when the inbox is full: nothing is dropped as backlog, and every slot is published."""
+    ros_environment()
+    out, sent = tmp_path / 'probe.jsonl', tmp_path / 'sent.npz'
+    (tmp_path / 'small.launch').write_text(SMALL_INBOX_LAUNCH)
+    duration = 8.0
+    with ros_graph(tmp_path) as env:
+        recorder = probe.start('record', [out, '/robot_pose_ekf:odom', '/diagnostics:diag'], env,
+                               tmp_path / 'probe.log')
+        launch = Process(['roslaunch', '--wait', str(tmp_path / 'small.launch')], env,
+                         tmp_path / 'launch.log')
+        generator = probe.start('load', [sent, duration, 250.0, 100.0], env, tmp_path / 'generator.log')
+        try:
+            assert generator.wait(duration + 60.0) == 0, generator.output()[-3000:]
+            time.sleep(2.5)                  # the last diagnostics (every second)
+            assert launch.running(), launch.output()[-3000:]
+        finally:
+            generator.stop()
+            launch.stop()
+            recorder.stop()
+    final = {s['name']: s for s in probe.records(out, '/diagnostics')[-1]['status']}
+    estimate = final[f'{EKF}: estimate']['values']
+    assert int(estimate['inbox_max']) < 5
+    assert not {k: v for k, v in estimate.items() if k.endswith('/backlog')}, estimate
+    stamps = np.array([r['stamp'] for r in probe.records(out, '/robot_pose_ekf')])
+    assert len(stamps) > 0.8 * 50 * duration, len(stamps)

@@ -84,7 +84,7 @@ from diffbot.ros.watchdog import publisher
 from diffbot.types import Estimate
 
 INBOX_FACTOR = 5               # messages the inbox holds: this many subscriber queues
-DEFER_AT_MOST = 32             # messages left in the inbox for a later one to read (the module docstring)
+DEFER_AT_MOST = 32             # messages left in the inbox for a later one to read (fewer in a smaller inbox)
 HEALTH_PERIOD = 0.25           # s of wall time between health evaluations (published when due: a change of level within this)
 MOVING = 1e-3                  # m/s or rad/s: a command above this should make the wheels turn
 
@@ -139,6 +139,7 @@ class EstimatorNode:
         self._readers = {'joint_states': self._joint_state, 'imu': self._imu, 'odometry': self._odometry,
                          'cmd_vel': self._cmd_vel}
         self._inbox_size = INBOX_FACTOR * self.config.queue_size
+        self._read_at = min(DEFER_AT_MOST, self._inbox_size)   # messages waiting that are read anyway
         self.inbox_max = 0                       # deepest the inbox has been
         self.published = 0                       # estimates published
         self.resets = 0                          # clock jumps back handled
@@ -212,7 +213,7 @@ class EstimatorNode:
                                         f'dropping {stream} messages')
             return
         self._inbox.append((stream, now, msg))
-        if len(self._inbox) >= DEFER_AT_MOST or (stamp is not None and (
+        if len(self._inbox) >= self._read_at or (stamp is not None and (
                 stamp != stamp or self._slots.opens(stamp))):
             self._drain()
 
