@@ -31,15 +31,16 @@ converts each message, counts it in its stream's monitor, puts the readings in s
 counts at its arrival) and feeds them to the pipeline, in the order ``python -m diffbot replay``
 uses for a bag, so that online and offline estimates agree. The inbox is read when a message
 comes that may give an estimate that is due (its header's stamp opens a publish slot, or it has
-none: odometry), when DEFER_AT_MOST messages wait, and before each health evaluation; a command
-waits for the next reading (it gives no estimate, and it keeps its place in arrival order). So the messages between two publications are read together, in
-one warm pass, which costs less than reading each as it comes (docs/performance.md), and every
-estimate that is due is published as soon as its messages are in: a message whose stamp lies in
-a slot already taken can neither be due nor let the ordering release one that is. One thread at
-a time reads, the subscriber thread that finds the feed lock free; one that finds it taken
-leaves its message to the holder, which looks at the inbox again after letting go: no
-subscriber thread waits for another and no thread is woken per message (a worker thread woken
-for each of the ~370 messages a second cost more than the filter).
+none: odometry), when DEFER_AT_MOST messages wait (or the inbox is full), and before each health
+evaluation; a command waits for the next reading (it gives no estimate, and it keeps its place
+in arrival order). So the messages between two publications are read together, in one warm pass,
+which costs less than reading each as it comes (docs/performance.md), and every estimate that is
+due is published as soon as its messages are in: a message whose stamp lies in a slot already
+taken can neither be due nor let the ordering release one that is. One thread at a time reads,
+the subscriber thread that finds the feed lock free; one that finds it taken leaves its message
+to the holder, which looks at the inbox again after letting go: no subscriber thread waits for
+another and no thread is woken per message (a worker thread woken for each of the ~370 messages
+a second cost more than the filter).
 
 Health (diffbot.diagnostics, configuration /diffbot/diagnostics): every input topic has a
 monitor (rate, age, delay, rejections; the IMU also frozen and clipped readings, the encoders
