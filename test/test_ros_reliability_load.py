@@ -54,28 +54,34 @@ def delays(sensor_stamps: np.ndarray, est_stamps: np.ndarray, est_received: np.n
     return out
 
 
-def test_the_ekf_node_keeps_up_with_a_1khz_imu_and_200hz_encoders(tmp_path):
-    ros_environment()
+def run_load(tmp_path, launch_text: str, duration: float, imu_hz: float, encoder_hz: float):
+    """The EKF node of ``launch_text`` fed by the generator for ``duration`` s, recorded: the
+    recording (the estimates and /diagnostics) and the generator's record of what it sent."""
     out, sent = tmp_path / 'probe.jsonl', tmp_path / 'sent.npz'
-    (tmp_path / 'load.launch').write_text(LAUNCH)
-    load_before = os.getloadavg()
+    (tmp_path / 'load.launch').write_text(launch_text)
     with ros_graph(tmp_path) as env:
         recorder = probe.start('record', [out, '/robot_pose_ekf:odom', '/diagnostics:diag'], env,
                                tmp_path / 'probe.log')
         launch = Process(['roslaunch', '--wait', str(tmp_path / 'load.launch')], env,
                          tmp_path / 'launch.log')
-        generator = probe.start('load', [sent, DURATION, IMU_HZ, ENCODER_HZ], env,
+        generator = probe.start('load', [sent, duration, imu_hz, encoder_hz], env,
                                 tmp_path / 'generator.log')
         try:
-            assert generator.wait(DURATION + 60.0) == 0, generator.output()[-3000:]
+            assert generator.wait(duration + 60.0) == 0, generator.output()[-3000:]
             time.sleep(2.5)                  # the last diagnostics (every second)
             assert launch.running(), launch.output()[-3000:]
         finally:
             generator.stop()
             launch.stop()
             recorder.stop()
+    return out, np.load(sent)
+
+
+def test_the_ekf_node_keeps_up_with_a_1khz_imu_and_200hz_encoders(tmp_path):
+    ros_environment()
+    load_before = os.getloadavg()
+    out, data = run_load(tmp_path, LAUNCH, DURATION, IMU_HZ, ENCODER_HZ)
     load_after = os.getloadavg()
-    data = np.load(sent)
     est = probe.records(out, '/robot_pose_ekf')
     est_stamps = np.array([r['stamp'] for r in est])
     est_received = np.array([r['wall'] for r in est])
@@ -134,23 +140,8 @@ def test_an_inbox_smaller_than_a_publish_slots_messages_is_read_before_it_is_ful
     second), which the node otherwise leaves unread until one may give a due estimate. It reads
     them when the inbox is full: nothing is dropped as backlog, and every slot is published."""
     ros_environment()
-    out, sent = tmp_path / 'probe.jsonl', tmp_path / 'sent.npz'
-    (tmp_path / 'small.launch').write_text(SMALL_INBOX_LAUNCH)
     duration = 8.0
-    with ros_graph(tmp_path) as env:
-        recorder = probe.start('record', [out, '/robot_pose_ekf:odom', '/diagnostics:diag'], env,
-                               tmp_path / 'probe.log')
-        launch = Process(['roslaunch', '--wait', str(tmp_path / 'small.launch')], env,
-                         tmp_path / 'launch.log')
-        generator = probe.start('load', [sent, duration, 250.0, 100.0], env, tmp_path / 'generator.log')
-        try:
-            assert generator.wait(duration + 60.0) == 0, generator.output()[-3000:]
-            time.sleep(2.5)                  # the last diagnostics (every second)
-            assert launch.running(), launch.output()[-3000:]
-        finally:
-            generator.stop()
-            launch.stop()
-            recorder.stop()
+    out, _ = run_load(tmp_path, SMALL_INBOX_LAUNCH, duration, 250.0, 100.0)
     final = {s['name']: s for s in probe.records(out, '/diagnostics')[-1]['status']}
     estimate = final[f'{EKF}: estimate']['values']
     assert int(estimate['inbox_max']) < 5

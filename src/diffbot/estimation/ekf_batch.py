@@ -233,16 +233,15 @@ def pack(s: Setup) -> tuple[np.ndarray, np.ndarray]:
     of 40 fields, 14 of them arrays (docs/performance.md). ints starts with three entries a
     field, in Setup's order: where its values start (in floats for floats, in ints for integers
     and booleans) and its shape (1, 1 for a number; rows, 1 for a vector)."""
+    start = 3 * len(s)              # the integers follow the header
     header, floats, integers = [], [], []
     for value in s:
         array = np.asarray(value)
-        values = floats if array.dtype.kind == 'f' else integers
+        is_float = array.dtype.kind == 'f'
         rows, cols = (array.shape + (1, 1))[:2] if array.ndim else (1, 1)
-        header.append((len(values), rows, cols, array.dtype.kind == 'f'))
-        values.extend(array.ravel().tolist())
-    start = 3 * len(header)         # the integers follow the header
-    ints = [v for at, rows, cols, is_float in header for v in (at if is_float else start + at, rows, cols)]
-    return np.array(floats, dtype=float), np.array(ints + [int(v) for v in integers], dtype=np.int64)
+        header += [len(floats) if is_float else start + len(integers), rows, cols]
+        (floats if is_float else integers).extend(array.ravel().tolist())
+    return np.array(floats, dtype=float), np.array(header + integers, dtype=np.int64)
 
 
 @njit(cache=True)
