@@ -45,9 +45,21 @@ def test_riccati_iteration_never_meets_its_tolerance_and_grows_along_the_lateral
     assert n @ result.X @ n == pytest.approx(151.0)
 
 
-def test_scipy_rejects_the_paper_model():
-    with pytest.raises(np.linalg.LinAlgError):
-        solve_discrete_are(A, input_matrix(0.3, DT), Q, R)
+@pytest.mark.parametrize('gamma', HEADINGS)
+def test_scipy_finds_no_stabilising_solution_for_the_paper_model(gamma):
+    """solve_discrete_are looks for the stabilising solution, which the paper's model has not.
+    It raises LinAlgError, or (where the CPU's rounding lets its pencil split, as on an AMD EPYC
+    machine for gamma 0.3 and -2.9) returns an X whose gain, like every gain, leaves the lateral
+    direction's eigenvalue 1 in the closed loop."""
+    B = input_matrix(gamma, DT)
+    try:
+        X = solve_discrete_are(A, B, Q, R)
+    except np.linalg.LinAlgError:
+        return
+    closed = A - B @ gain(A, B, X, R)
+    n = lateral(gamma)
+    assert np.allclose(n @ closed, n)
+    assert np.max(np.abs(np.linalg.eigvals(closed))) >= 1.0 - 1e-9
 
 
 @pytest.mark.parametrize('gamma', HEADINGS)
