@@ -139,6 +139,7 @@ def test_an_inbox_smaller_than_a_publish_slots_messages_is_read_before_it_is_ful
     between two publications at the paper's rates (IMU 250 Hz, encoders 100 Hz, 50 estimates a
     second), which the node otherwise leaves unread until one may give a due estimate. It reads
     them when the inbox is full: nothing is dropped as backlog, and every slot is published."""
+    assert SMALL_INBOX_LAUNCH != LAUNCH          # the queue size really set
     ros_environment()
     duration = 8.0
     out, _ = run_load(tmp_path, SMALL_INBOX_LAUNCH, duration, 250.0, 100.0)

@@ -81,7 +81,6 @@ class CompiledPipeline:
         self._state = ekf_batch.initial_state(setup)
         self._counts = np.zeros(ekf_batch.N_COUNTS, np.int64)
         self._estimates = np.empty((_MAX_HELD, ekf_batch.estimate_width(setup, True)))   # the kernel's, a call's
-        self._positions = np.arange(_MAX_HELD)
         self._rows: list[tuple] = []                # the readings held (imu_row's columns)
         self._codes: list[int] = []                 # their kinds (replay_order's codes)
         self._held_due = None                       # the due of the readings held
@@ -142,8 +141,7 @@ class CompiledPipeline:
         self._rows, self._codes = [], []
         if codes.size > len(self._estimates):    # one feed of more than _MAX_HELD readings
             self._estimates = np.empty((codes.size, self._estimates.shape[1]))
-            self._positions = np.arange(codes.size)
-        order = self._positions[:codes.size]     # as given; reading i in row i
+        order = np.arange(codes.size)            # as given; reading i in row i
         estimates = self._estimates
         n, _ = ekf_batch._run(
             order, codes, order, rows, rows, rows, _NO_MOUNTS, *self._setup, self._x, self._P, self._state,

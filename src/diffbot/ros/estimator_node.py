@@ -210,12 +210,12 @@ class EstimatorNode:
         now = self._now()
         if len(self._inbox) >= self._inbox_size:    # feeding cannot keep up: drop, count, say so
             self._count(f'{stream}/backlog')
-            rospy.logwarn_throttle(5.0, f'{self.name}: {len(self._inbox)} readings waiting; '
+            rospy.logwarn_throttle(5.0, f'{self.name}: {len(self._inbox)} messages waiting; '
                                         f'dropping {stream} messages')
             return
         self._inbox.append((stream, now, msg))
         if len(self._inbox) >= self._read_at or (stamp is not None and (
-                stamp != stamp or self._slots.opens(stamp))):
+                math.isnan(stamp) or self._slots.opens(stamp))):
             self._drain()
 
     def _joint_state(self, now: float, msg: rospy.AnyMsg) -> None:
