@@ -22,7 +22,7 @@ def _compiled_sources(here: Path) -> list:
     for folder in _COMPILED_IN:
         for path in (here / folder).glob('*.py'):
             text = path.read_text()
-            if 'numba' not in text:
+            if 'numba' not in text and 'diffbot.jit' not in text:
                 continue
             sources.add(path)
             for module, names in _IMPORT.findall(text):

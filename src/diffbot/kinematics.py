@@ -2,8 +2,8 @@
 
 Frames follow REP-103: base_link x forward, y left; theta counter-clockwise from the odom x axis.
 The track width W is the distance between the wheels' contact points (the paper's 2l in eq 4).
-The arc functions (``register_jitable``) are plain Python and can also be called from numba-compiled
-code: the dead-reckoning and simulator kernels use these same functions.
+Everything here is plain Python (the robot's side runs it without numba); the compiled estimators and
+the simulator call the same functions from numba code (``diffbot.jit`` makes them callable there).
 """
 from __future__ import annotations
 
@@ -12,7 +12,6 @@ from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
-from numba.extending import register_jitable
 
 from diffbot.types import WheelAngles, WheelMotion, WheelTicks
 
@@ -67,7 +66,6 @@ class RobotGeometry:
         return math.pi * self.wheel_diameter / self.counts_per_wheel_rev
 
 
-@register_jitable
 def body_from_wheels(v_right: float, v_left: float, track_width: float) -> tuple[float, float]:
     """(v, omega) of the body from wheel ground speeds (paper eqs 3 and 4, with 2l = W).
 
@@ -76,21 +74,18 @@ def body_from_wheels(v_right: float, v_left: float, track_width: float) -> tuple
     return 0.5 * (v_right + v_left), (v_right - v_left) / track_width
 
 
-@register_jitable
 def wheels_from_body(v: float, omega: float, track_width: float) -> tuple[float, float]:
     """(v_right, v_left) wheel ground speeds, m/s, for body speed v (m/s) and rate omega (rad/s)."""
     half = 0.5 * omega * track_width
     return v + half, v - half
 
 
-@register_jitable
 def matrix(rows: int, cols: int, values: tuple) -> np.ndarray:
     """A rows x cols float array from its elements row by row. In numba-compiled code this is
     several times cheaper than np.array of nested lists (which builds the lists first)."""
     return np.array(values, dtype=np.float64).reshape(rows, cols)
 
 
-@register_jitable
 def sinc(u: float) -> float:
     """sin(u)/u, smooth through 0."""
     if abs(u) < 1e-4:
@@ -98,7 +93,6 @@ def sinc(u: float) -> float:
     return math.sin(u) / u
 
 
-@register_jitable
 def dsinc(u: float) -> float:
     """Derivative of sin(u)/u, smooth through 0."""
     if abs(u) < 1e-4:
@@ -106,7 +100,6 @@ def dsinc(u: float) -> float:
     return (u * math.cos(u) - math.sin(u)) / (u * u)
 
 
-@register_jitable
 def arc_step(x: float, y: float, theta: float, ds: float, dtheta: float) -> tuple[float, float, float]:
     """Move a pose along a constant-curvature arc of length ds (m) turning by dtheta (rad).
 
@@ -118,7 +111,6 @@ def arc_step(x: float, y: float, theta: float, ds: float, dtheta: float) -> tupl
     return x + chord * math.cos(heading), y + chord * math.sin(heading), theta + dtheta
 
 
-@register_jitable
 def arc_step_jacobians(theta: float, ds: float, dtheta: float) -> tuple[np.ndarray, np.ndarray]:
     """Jacobians of ``arc_step``: F = d(x', y', theta')/d(x, y, theta), G = d(...)/d(ds, dtheta)."""
     half = 0.5 * dtheta

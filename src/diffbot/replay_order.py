@@ -17,7 +17,7 @@ import heapq
 import math
 
 import numpy as np
-from numba import njit
+from diffbot.jit import njit
 
 from diffbot.bagio import ITEM_KINDS
 from diffbot.estimation.ordering import SENSOR_STREAMS
@@ -29,7 +29,7 @@ _STREAMS = len(SENSOR_STREAMS)
 _HELD_RANK = _STREAMS                    # StampOrder.held_rank
 
 
-@njit(cache=True)
+@njit
 def _stamp_order_release(heap, watermark, state, max_wait, out, n_out):
     """StampOrder._release: pop what every live stream's watermark has reached. state: released,
     first (s). Returns the new length of ``out``."""
@@ -46,7 +46,7 @@ def _stamp_order_release(heap, watermark, state, max_wait, out, n_out):
     return n_out
 
 
-@njit(cache=True)
+@njit
 def _pop(heap, state, out, n_out):
     """StampOrder._pop: the oldest held item to ``out``; returns the new length of ``out``."""
     key, _, _, i = heapq.heappop(heap)
@@ -55,7 +55,7 @@ def _pop(heap, state, out, n_out):
     return n_out + 1
 
 
-@njit(cache=True)
+@njit
 def feed_order(codes, stamps, expected, lag, max_wait):
     """The order in which the replay feeds a bag's items, and what the stamp order drops.
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
-from numba import njit
+from diffbot.jit import njit
 
 from diffbot.estimation.ekf_math import mat
 from diffbot.kinematics import RobotGeometry, arc_step, arc_step_jacobians, matrix, wheel_to_arc_matrix
@@ -42,7 +42,7 @@ class DeadReckoningConfig:
             raise ValueError('wheel variances per metre must not be negative')
 
 
-@njit(cache=True)
+@njit
 def wheel_arc(d_right, d_left, M, right_variance_per_metre, left_variance_per_metre):
     """(ds, dtheta) = M (d_r, d_l) of one wheel motion (m, m) and its covariance M W M^T, where W
     holds each wheel's ground-distance variance: its variance per metre times the distance rolled."""
@@ -53,7 +53,7 @@ def wheel_arc(d_right, d_left, M, right_variance_per_metre, left_variance_per_me
     return ds, dtheta, mat(mat(M, wheel_var), M.T)
 
 
-@njit(cache=True)
+@njit
 def move(pose, P, ds, dtheta, Q_arc):
     """pose (x, y, theta) <- arc_step, P <- F P F^T + G Q_arc G^T, in place; Q_arc is the
     covariance of (ds, dtheta)."""

@@ -24,7 +24,7 @@ import math
 from typing import NamedTuple, Optional
 
 import numpy as np
-from numba import njit
+from diffbot.jit import njit
 
 from diffbot.estimation import ekf_math
 from diffbot.estimation.dead_reckoning import DeadReckoning, move, wheel_arc
@@ -244,7 +244,7 @@ def pack(s: Setup) -> tuple[np.ndarray, np.ndarray]:
     return np.array(floats, dtype=float), np.array(header + integers, dtype=np.int64)
 
 
-@njit(cache=True)
+@njit
 def _unpack(f, i):
     """The Setup ``pack`` made f and i of (k: a field's position in Setup)."""
     return Setup(
@@ -265,27 +265,27 @@ def _unpack(f, i):
         paper_encoders_as_body=_bool(i, 39))
 
 
-@njit(cache=True)
+@njit
 def _float(f, i, k):
     return f[i[3 * k]]
 
 
-@njit(cache=True)
+@njit
 def _int(i, k):
     return i[i[3 * k]]
 
 
-@njit(cache=True)
+@njit
 def _bool(i, k):
     return i[i[3 * k]] != 0
 
 
-@njit(cache=True)
+@njit
 def _vector(values, i, k):
     return values[i[3 * k]:i[3 * k] + i[3 * k + 1]]
 
 
-@njit(cache=True)
+@njit
 def _matrix(f, i, k):
     at, rows, cols = i[3 * k], i[3 * k + 1], i[3 * k + 2]
     return f[at:at + rows * cols].reshape(rows, cols)
@@ -310,7 +310,7 @@ def mount_rows(quaternions: np.ndarray) -> np.ndarray:
     return np.array([ImuMount.from_quaternion(q).z_row for q in quaternions.tolist()], dtype=float).reshape(-1, 3)
 
 
-@njit(cache=True)
+@njit
 def _measure(values, variances, positions, fallback):
     """_Selection.measurement: the fused quantities of ``values`` (a tuple of the offered ones)
     and their variances (the computed one of ``variances`` where finite and positive, else the
@@ -330,7 +330,7 @@ def _measure(values, variances, positions, fallback):
     return z, R, valid
 
 
-@njit(cache=True)
+@njit
 def _run(order, code, row, wheels, imu, commands, mounts, setup_floats, setup_ints, x, P, state, counts, full,
          stop, estimates):
     """Feed the items ``order`` from the state (x, P, state, counts: updated in place) on,
@@ -503,7 +503,7 @@ def _run(order, code, row, wheels, imu, commands, mounts, setup_floats, setup_in
     return n_estimates, stopped_at
 
 
-@njit(cache=True)
+@njit
 def _reset(s, x, P, state):
     """An estimator's reset (Ekf, PaperEkf, DeadReckoning): the initial state, no command (the
     paper's filter: a command of zero), no encoder or gyro reading kept by the paper's filter."""
@@ -512,7 +512,7 @@ def _reset(s, x, P, state):
     state[PAPER_AT], state[PAPER_AT + 3] = 0.0, 0.0
 
 
-@njit(cache=True)
+@njit
 def _record(estimates, n_estimates, t, x, P, full):
     """Write the estimate at row n_estimates (ESTIMATE_COLUMNS, or with ``full`` t, x, P
     flattened); returns the next row."""

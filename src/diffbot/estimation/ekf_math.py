@@ -15,7 +15,7 @@ import functools
 import math
 
 import numpy as np
-from numba import njit
+from diffbot.jit import njit
 
 from diffbot.kinematics import dsinc, matrix, sinc, wrap_angle_float
 
@@ -28,12 +28,12 @@ MODEL_PARAMETERS = ('turn_track_width', 'command_time_constant', 'wheel_slip_var
 #: What ``fuse`` returns.
 FUSED, SINGULAR, GATED, NUMERIC = range(4)
 
-_sinc = njit(cache=True)(sinc)
-_dsinc = njit(cache=True)(dsinc)
-wrap = njit(cache=True)(wrap_angle_float)
+_sinc = njit(sinc)
+_dsinc = njit(dsinc)
+wrap = njit(wrap_angle_float)
 
 
-@njit(cache=True)
+@njit
 def mat(A, B):
     """A @ B for 2-D arrays, by loops: for the few-by-few matrices of this filter (and of dead
     reckoning's) the work is smaller than the cost of numba's call into BLAS (which ``@`` makes)."""
@@ -47,7 +47,7 @@ def mat(A, B):
     return out
 
 
-@njit(cache=True)
+@njit
 def vec(A, b):
     """A @ b for a 2-D array and a vector, by loops (see ``mat``)."""
     out = np.zeros(A.shape[0])
@@ -57,7 +57,7 @@ def vec(A, b):
     return out
 
 
-@njit(cache=True)
+@njit
 def transition(x, dt, command, model):
     """The motion model over dt seconds: x' = f(x, u), its Jacobian F = df/dx, and Q.
 
@@ -110,7 +110,7 @@ def transition(x, dt, command, model):
     return x_new, F, Q
 
 
-@njit(cache=True)
+@njit
 def predict(x, P, span, max_step, command, model):
     """x <- f(x, u), P <- F P F^T + Q over span seconds, in place, in steps of at most max_step."""
     remaining = span
@@ -122,7 +122,7 @@ def predict(x, P, span, max_step, command, model):
         remaining -= dt
 
 
-@njit(cache=True)
+@njit
 def _inverse(S):
     """(True, S^-1) for an m x m innovation covariance, closed form for 1x1 and 2x2 (what every
     sensor here sends); (False, S) when S is singular."""
@@ -143,7 +143,7 @@ def _inverse(S):
         return False, S
 
 
-@njit(cache=True)
+@njit
 def fuse(x, P, H, z, R, angular, gate_sigma):
     """Fuse z (m,) = H x + noise of covariance R into x and P in place; returns FUSED, or why not.
 

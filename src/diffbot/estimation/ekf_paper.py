@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
-from numba import njit
+from diffbot.jit import njit
 
 from diffbot.estimation.measurement import Measurement
 from diffbot.kinematics import RobotGeometry, body_from_wheels, wheels_from_body
@@ -127,7 +127,7 @@ def gyro_gain(config: PaperEkfConfig, l: float) -> float:
     return config.period / l if config.literal_eq12 else 1.0 / l
 
 
-@njit(cache=True)
+@njit
 def paper_step(x, P, u, encoders, gyro, dt, l, process_noise, encoder_variance, gyro_variance, gain):
     """One fixed-period step in place: predict (eqs 5, 8, 9), then fuse the encoders (eq 11) and
     the gyro (eq 12) where given. x (5,): x, y (m), th (rad, course frame), v_r, v_l (m/s); P
@@ -150,7 +150,7 @@ def paper_step(x, P, u, encoders, gyro, dt, l, process_noise, encoder_variance, 
         _correct(x, P, H, gyro, np.array([[gyro_variance]]))
 
 
-@njit(cache=True)
+@njit
 def _correct(x, P, H, z, R):
     """The Kalman update with the gain through a matrix inverse, as the original code did it."""
     S = H @ P @ H.T + R

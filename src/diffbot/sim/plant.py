@@ -35,7 +35,7 @@ import math
 from typing import Sequence
 
 import numpy as np
-from numba import njit
+from diffbot.jit import njit
 
 from diffbot.kinematics import RobotGeometry, arc_step
 from diffbot.sim.config import SimConfig
@@ -51,7 +51,7 @@ _NO_STEPS = np.zeros(0, dtype=np.int64)
 _NO_PATCHES = np.zeros((0, 7))
 
 
-@njit(cache=True)
+@njit
 def _friction_factors(x, y, theta, kl, kr, half_track, patches):
     """Friction factors under the left and right wheels at pose (x, y, theta): kl, kr times the
     factor of each patch (rows x_min, y_min, x_max, y_max, factor, left, right) the wheel's
@@ -68,7 +68,7 @@ def _friction_factors(x, y, theta, kl, kr, half_track, patches):
     return kl, kr
 
 
-@njit(cache=True)
+@njit
 def _physics_steps(n, parameters, inputs, patches, state, record_at):
     """n physics steps (the module docstring's 1-4) from ``state``; returns the new state and,
     for each step number in record_at (1..n, increasing), the SENSED values after it."""
