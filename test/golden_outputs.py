@@ -32,7 +32,7 @@ CLOSED_LOOP = [('paper', 'lqr', 'ekf', 1), ('paper', 'lqr', 'dead_reckoning', 1)
 
 def unsorted_bag(path: Path) -> Path:
     """Encoder readings of which every tenth is stamped 0.5 s in the past (test_replay's case)."""
-    from diffbot.bagio import BagWriter
+    from diffbot.bag import BagWriter
     from synthetic import Segment, drive, wheel_angles
     d = drive([Segment(1.0, 0.1, 0.1), Segment(1.0, 0.2, 0.2)])
     with BagWriter(path) as w:

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from diffbot.bagio import BagWriter
+from diffbot.bag import BagWriter
 from diffbot.kinematics import RobotGeometry, arc_step, body_from_wheels
 from diffbot.types import BodyTwist, ImuSample, Pose2D, WheelAngles
 

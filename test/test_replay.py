@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from diffbot.bagio import BagWriter
+from diffbot.bag import BagWriter
 from diffbot.estimation import load_estimation_config
 from diffbot.replay import ESTIMATES_HEADER, RECORDER_LAG, TopicInterleave, run_replay
 from synthetic import TOUR, commands, drive, gyro_samples, wheel_angles, write_bag
@@ -141,7 +141,7 @@ def test_help_lists_the_subcommands():
 
 
 def test_empty_bag_is_one_line_exit_2(tmp_path):
-    from diffbot.bagio import BagWriter
+    from diffbot.bag import BagWriter
     empty = tmp_path / 'empty.bag'
     BagWriter(empty).close()
     r = run_cli(empty, '--out', tmp_path / 'out')

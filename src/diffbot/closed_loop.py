@@ -1,9 +1,10 @@
 """The closed loop without ROS: simulator -> estimator -> controller -> simulator, at the real rates.
 
 The simulator runs its plant loop (100 Hz) and sensors as configured; the estimator takes every
-sensor reading when it is delivered; the controller runs at its own rate (control.yaml) on the
-latest estimate, and its command reaches the plant and the estimator's input at once. The same
-pieces run in the ROS nodes; here they are wired directly, much faster than real time.
+sensor reading when it is delivered (those of one control period together); the controller runs
+at its own rate (control.yaml) on the latest estimate, and its command reaches the plant and the
+estimator's input at once. The same pieces run in the ROS nodes; here they are wired directly,
+much faster than real time.
 """
 from __future__ import annotations
 
@@ -14,14 +15,15 @@ from typing import Optional
 import numpy as np
 
 from diffbot.control import ControlConfig, load_control_config, make_controller
+from diffbot.estimation import SENSORS_USED as pipeline_sensors
 from diffbot.estimation import EstimationConfig, make_pipeline
-from diffbot.estimation.pipeline import SENSORS_USED as pipeline_sensors
+from diffbot.estimation.records import COMMAND, readings_of
 from diffbot.kinematics import wheels_from_body
 from diffbot.metrics import estimation_metrics
 from diffbot.sim.scenario import Scenario
 from diffbot.sim.simulator import Simulator
 from diffbot.trajectory import ProgressTracker, Trajectory, load_trajectory
-from diffbot.types import Estimate, WheelAngles
+from diffbot.types import Estimate
 
 RUN_HEADER = ['t', 'true_x', 'true_y', 'true_theta', 'est_x', 'est_y', 'est_theta', 'ref_x', 'ref_y',
               'ref_theta', 'cross_track', 'v_cmd', 'omega_cmd', 'v_left', 'v_right']
@@ -109,13 +111,18 @@ def run_closed_loop(scenario: Scenario, controller: str = 'lqr', estimator: str 
     steps = int(math.floor(duration / period + 1e-9))
     estimate = Estimate(0.0, start.x, start.y, start.theta, 0.0, 0.0, source=estimator)
 
+    command = []                     # the last command, fed before the next period's readings
+
     def feed(t_sim):
-        for d in sim.advance(t_sim):
-            if pipeline is not None:
-                r = d.reading
-                e = pipeline.wheels(r) if isinstance(r, WheelAngles) else pipeline.imu(r)
-                if e is not None and t_sim > standstill:
-                    est_rows.append((e.stamp - standstill, e.x, e.y, e.theta))
+        deliveries = sim.advance(t_sim)
+        if pipeline is None:
+            return
+        made = pipeline.feed(readings_of(command + [d.reading for d in deliveries],
+                                         [COMMAND] * len(command) + [None] * len(deliveries)))
+        command.clear()
+        if t_sim > standstill:
+            est_rows.extend(zip((made['stamp'] - standstill).tolist(), made['x'].tolist(), made['y'].tolist(),
+                                made['theta'].tolist()))
 
     for k in range(int(round(standstill / period))):
         feed(k * period)
@@ -128,8 +135,7 @@ def run_closed_loop(scenario: Scenario, controller: str = 'lqr', estimator: str 
             estimate = pipeline.latest()
         out = ctrl.step(estimate, t)
         sim.set_command(out.cmd)
-        if pipeline is not None:
-            pipeline.command(out.cmd)
+        command.append(out.cmd)
         truth = sim.truth
         pose = truth.pose
         closest = truth_tracker.update(pose.x, pose.y)

@@ -28,7 +28,7 @@ from typing import Optional
 
 import numpy as np
 
-from diffbot.bagio import decode_ground_truth
+from diffbot.bag.decode import decode_truth
 from diffbot.control import CONTROLLERS
 from diffbot.metrics import estimation_metrics
 from diffbot.ros import frames
@@ -75,8 +75,7 @@ def read_run(bag: str | Path) -> RunLog:
             if kind == 'status':
                 rows[kind].append((t_ns * 1e-9, msg.data))
             else:
-                g = decode_ground_truth(msg)
-                rows[kind].append((g.stamp, g.pose.x, g.pose.y, g.pose.theta))
+                rows[kind].append(decode_truth(msg))
     as_array = lambda r: np.array(r, dtype=float).reshape(-1, 4)
     return RunLog(as_array(rows['truth']),
                   {name: as_array(rows[name]) for name in ONLINE_TOPICS},

@@ -8,10 +8,10 @@ from pathlib import Path
 from typing import Optional
 
 from diffbot import config as cfg
-from diffbot.bagio import Topics
+from diffbot.bag import Topics
 from diffbot.estimation import ESTIMATORS, load_estimation_config, load_geometry
-from diffbot.estimation.imu_mount import ImuMount, MountConfig, parse_mount
-from diffbot.estimation.sensors import SensorsConfig
+from diffbot.estimation.config import MountConfig, SensorsConfig
+from diffbot.estimation.mount import ImuMount, parse_mount
 from diffbot.replay import OutputExists, check_outputs, run_replay, write_outputs
 
 
@@ -56,9 +56,6 @@ def add_parsers(sub) -> None:
     p.add_argument('--config', default=None, metavar='FILE',
                    help='estimation YAML (default config/estimation.yaml)')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
-    p.add_argument('--no-compiled', action='store_true',
-                   help="replay every estimator through the nodes' classes, reading by reading, instead of "
-                        "the EKF through the compiled path (the same results, several times slower)")
     p.set_defaults(func=run)
 
 
@@ -108,8 +105,8 @@ def run(args) -> int:
     except (cfg.ConfigError, ValueError, OutputExists) as exc:
         return _error(str(exc))
     estimators = list(ESTIMATORS) if args.estimator == 'all' else [args.estimator]
-    result = run_replay(args.bag, estimators, topics, geometry, config, mount,
-                        progress=not args.no_progress, imu_frame=args.imu_frame, compiled=not args.no_compiled)
+    result = run_replay(args.bag, estimators, topics, geometry, config, mount, imu_frame=args.imu_frame,
+                        progress=not args.no_progress)
     wrote_any = any(len(t.rows) for t in result.tracks.values())
     if wrote_any or result.error is None:
         write_outputs(result, out)

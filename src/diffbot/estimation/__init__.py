@@ -1,6 +1,11 @@
-"""State estimation: dead reckoning, diffbot's EKF and the paper's EKF, behind one pipeline."""
-from diffbot.estimation.pipeline import (ESTIMATORS, EstimationConfig, Pipeline, load_estimation_config,
-                                         load_geometry, make_pipeline)
+"""State estimation: dead reckoning, diffbot's EKF and the paper's EKF, behind one pipeline.
 
-__all__ = ['ESTIMATORS', 'EstimationConfig', 'Pipeline', 'load_estimation_config', 'load_geometry',
+The per-reading logic is written once, compiled (``step``), and run by the ROS nodes, the offline
+replay and the closed-loop simulation through ``Pipeline``.
+"""
+from diffbot.estimation.config import EstimationConfig, load_estimation_config, load_geometry
+from diffbot.estimation.pipeline import SENSORS_USED, Pipeline, make_pipeline
+from diffbot.estimation.records import ESTIMATORS
+
+__all__ = ['ESTIMATORS', 'SENSORS_USED', 'EstimationConfig', 'Pipeline', 'load_estimation_config', 'load_geometry',
            'make_pipeline']

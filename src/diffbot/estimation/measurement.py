@@ -1,7 +1,8 @@
-"""The one door into the EKF: a measurement is a vector of named state quantities with a covariance.
+"""A measurement given to a filter by hand: a vector of named state quantities with a covariance.
 
-Every sensor (encoders, gyro, the IMU's absolute yaw, another base's wheel odometry) is turned into
-a ``Measurement`` once, in ``diffbot.estimation.sensors``; the filters know nothing of sensors.
+The sensors' readings become measurements inside the compiled pipeline (diffbot.estimation.
+sensors); this value type is the door of a filter used alone (diffbot.estimation.ekf), checked
+as the compiled code checks a measurement it makes.
 """
 from __future__ import annotations
 
@@ -10,18 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: Quantities a measurement may observe, with their units. All are linear in the EKF state.
-QUANTITIES = {
-    'v_right': 'm/s, right wheel ground speed',
-    'v_left': 'm/s, left wheel ground speed',
-    'v': 'm/s, forward body speed',
-    'omega': 'rad/s, body yaw rate',
-    'yaw_rate': 'rad/s, yaw rate as a gyro reports it (body rate plus the gyro bias)',
-    'yaw': 'rad, absolute heading',
-}
-
-#: Quantities that are angles: their innovations are wrapped to (-pi, pi].
-ANGULAR = frozenset({'yaw'})
+from diffbot.estimation.model import ANGULAR, QUANTITIES
 
 _KNOWN = frozenset(QUANTITIES)
 
@@ -55,7 +45,7 @@ class Measurement:
         if type(self.quantities) is not tuple:
             object.__setattr__(self, 'quantities', tuple(self.quantities))
         if not _KNOWN.issuperset(self.quantities):
-            unknown = [q for q in self.quantities if q not in QUANTITIES]
+            unknown = [q for q in self.quantities if q not in _KNOWN]
             raise MeasurementError(f'{self.source}: unknown quantity {unknown[0]!r}')
         if len(self.quantities) != z.size:
             raise MeasurementError(f'{self.source}: {len(self.quantities)} quantities, {z.size} values')

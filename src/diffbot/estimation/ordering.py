@@ -5,143 +5,245 @@ the IMU interleaved by thread scheduling; a recorder sees another interleaving. 
 in the order of the messages' stamps instead makes its result a function of the data alone: the
 node online and ``python -m diffbot replay`` offline compute the same estimates.
 
-Each topic arrives in its own stamp order (one TCP connection). ``StampOrder`` keeps, per stream,
-the newest stamp seen (its watermark) and releases a held item once every live stream's
-watermark has reached the item's stamp: nothing older can still come. A stream whose watermark
-trails the newest stamp of all by more than ``max_wait`` counts as silent (a dropout, a sensor
-that is not there) and is not waited for; a stream not heard from yet is waited for during the
-first ``max_wait`` after the first item. Ties go in the order the streams were named.
-Items stamped on arrival (a command: its stamp is the receiver's present time, so nothing older
-can follow it) are held with ``hold`` and released between the streams' items by stamp, without
-being waited for.
+Each sensor stream arrives in its own stamp order (one TCP connection). The stamp order keeps,
+per stream, the newest stamp seen (its watermark) and releases a held reading once every live
+stream's watermark has reached the reading's stamp: nothing older can still come. A stream whose
+watermark trails the newest stamp of all by more than ``max_wait`` counts as silent (a dropout, a
+sensor that is not there) and is not waited for; a stream not heard from yet is waited for during
+the first ``max_wait`` after the first reading. Ties go in the order of the streams (records.KINDS),
+then of arrival. A command, stamped on arrival (nothing older can follow it), is held and
+released between the streams' readings by its stamp without being waited for. A reading older
+than one already released is dropped and counted.
+
+``recorder_interleave`` is the replay's step before it: a bag's sensor topics as the recorder
+interleaved them, re-interleaved by stamp (see its docstring).
+
+Compiled; the order's state is an ``ORDER`` record and the readings it holds wait in a READING
+array of ``CAPACITY`` rows beside it (``Ordering`` makes both).
 """
 from __future__ import annotations
 
-import heapq
-import itertools
 import math
-from typing import Any, Sequence
+
+import numpy as np
+
+from diffbot.estimation.kalman import copy_matrix, copy_vector
+from diffbot.estimation.records import COMMAND, READING, SENSOR_KINDS
+from diffbot.jit import njit
+
+#: Readings the order holds at the most: when it is full, the oldest is released early.
+CAPACITY = 4096
+_STREAMS = len(SENSOR_KINDS)
+_COMMAND_RANK = _STREAMS            # a held command goes after the streams' readings on a tie
+
+ORDER = np.dtype([
+    ('max_wait', np.float64),                   # s
+    ('watermark', np.float64, _STREAMS),        # s, the newest stamp of each stream
+    ('released', np.float64),                   # s, the newest stamp released
+    ('first', np.float64),                      # s, the oldest stamp seen
+    ('arrivals', np.int64),                     # readings taken so far (their arrival order)
+    ('held', np.int64),                         # readings held now (rows 0 .. held - 1)
+    ('dropped', np.int64),                      # readings dropped: older than one released
+    ('first_dropped', np.float64),              # s, the oldest stamp dropped
+    ('key_stamp', np.float64, CAPACITY),        # each held reading's place: stamp,
+    ('key_rank', np.int64, CAPACITY),           # its stream's rank,
+    ('key_arrival', np.int64, CAPACITY),        # and its arrival
+])
 
 
-class StampOrder:
-    """Merge of streams by stamp (s). streams: names, in tie-breaking order. max_wait: s."""
+class Ordering:
+    """A stamp order's state (``order``, an ORDER record in an array of one) and the readings
+    it holds (``held``)."""
 
-    def __init__(self, streams: Sequence[str], max_wait: float):
+    def __init__(self, max_wait: float):
         if not max_wait > 0.0:
-            raise ValueError(f'max_wait must be positive, got {max_wait!r}')
-        self.rank = {name: i for i, name in enumerate(streams)}
-        self.held_rank = len(streams)          # items of ``hold`` go after streams on a tie
-        self.max_wait = max_wait
-        self.watermark = {name: -math.inf for name in streams}
-        self.dropped_old = 0                  # items older than what was already released
-        self.first_dropped = math.inf         # s, the stamp of the oldest item dropped
-        self._heap: list = []
-        self._count = itertools.count()
-        self._released = -math.inf
-        self._first = math.inf
-
-    def __len__(self) -> int:
-        return len(self._heap)
-
-    def hold(self, name: str, stamp: float, item: Any) -> list[tuple[str, Any]]:
-        """Hold an item stamped on arrival until the streams have reached its stamp."""
-        heapq.heappush(self._heap, (max(stamp, self._released), self.held_rank, next(self._count),
-                                    name, item))
-        return self._release()
-
-    def advance(self, stream: str, stamp: float) -> list[tuple[str, Any]]:
-        """Stream ``stream`` has nothing older than ``stamp`` still to come; releases items."""
-        if stamp > self.watermark[stream]:
-            self.watermark[stream] = stamp
-        self._first = min(self._first, stamp)
-        return self._release()
-
-    def push(self, stream: str, stamp: float, item: Any) -> list[tuple[str, Any]]:
-        """Hold ``item`` of ``stream`` stamped ``stamp``; return the (stream, item) pairs that can
-        now go, oldest first. An item older than one already released is dropped (counted)."""
-        if stamp < self._released:
-            self.dropped_old += 1
-            self.first_dropped = min(self.first_dropped, stamp)
-            return self.advance(stream, stamp)
-        heapq.heappush(self._heap, (stamp, self.rank[stream], next(self._count), stream, item))
-        return self.advance(stream, stamp)
-
-    def flush(self) -> list[tuple[str, Any]]:
-        """Release everything held (at shutdown)."""
-        out = []
-        while self._heap:
-            out.append(self._pop())
-        return out
-
-    def _release(self) -> list[tuple[str, Any]]:
-        newest = max(self.watermark.values())
-        if newest == -math.inf:
-            return []
-        starting = newest - self._first <= self.max_wait
-        live = [w for w in self.watermark.values()
-                if w >= newest - self.max_wait or (starting and w == -math.inf)]
-        ready_until = min(live)
-        out = []
-        while self._heap and self._heap[0][0] <= ready_until:
-            out.append(self._pop())
-        return out
-
-    def _pop(self) -> tuple[str, Any]:
-        stamp, _, _, stream, item = heapq.heappop(self._heap)
-        self._released = max(self._released, stamp)
-        return stream, item
-
-
-#: The sensor streams, in tie-breaking order; commands (stamped on arrival) go after them.
-SENSOR_STREAMS = ('wheels', 'imu', 'odometry')
-#: The rejection reason of a reading that came after newer ones had been fed.
-OUT_OF_ORDER = 'order/out_of_order'
-
-
-class OrderedInput:
-    """Readings of every sensor fed to pipelines in stamp order, online and offline alike.
-
-    push(kind, reading) takes 'wheels' (WheelAngles), 'imu' (ImuSample), 'odometry' (BodyTwist)
-    by the reading's stamp and 'cmd_vel' (BodyTwist) by the given arrival time, and returns the
-    (pipeline name, estimate) pairs that the released readings produced, pipeline by pipeline
-    (each pipeline's ``feed`` takes the released readings at once).
-    """
-
-    def __init__(self, pipelines, max_wait: float):
-        self.pipelines = list(pipelines)
-        self.order = StampOrder(SENSOR_STREAMS, max_wait)
-
-    def push(self, kind: str, reading, arrival: float | None = None, due=None) -> list:
-        """due: which estimates to return, as Pipeline.feed's (all without it)."""
-        if kind == 'cmd_vel':
-            ready = self.order.hold(kind, reading.stamp if arrival is None else arrival, reading)
-        elif kind in SENSOR_STREAMS:
-            ready = self.order.push(kind, reading.stamp, reading)
-        else:
-            raise ValueError(f'unknown reading kind {kind!r}')
-        return self._feed(ready, due)
-
-    def flush(self) -> list:
-        """Release and feed everything still held (end of a bag, shutdown)."""
-        return self._feed(self.order.flush())
+            raise ValueError(f'reorder_wait must be positive, got {max_wait!r}')
+        self.order = np.zeros(1, ORDER)
+        o = self.order[0]
+        o['max_wait'] = max_wait
+        o['watermark'] = -math.inf
+        o['released'] = -math.inf
+        o['first'] = math.inf
+        o['first_dropped'] = math.inf
+        self.held = np.zeros(CAPACITY, READING)
 
     @property
-    def dropped_old(self) -> int:
+    def dropped(self) -> int:
         """Readings that came after newer ones had been released (counted, not fed)."""
-        return self.order.dropped_old
+        return int(self.order[0]['dropped'])
 
     @property
     def first_dropped(self) -> float:
         """The stamp (s) of the oldest reading dropped that way; inf when none was."""
-        return self.order.first_dropped
+        return float(self.order[0]['first_dropped'])
 
-    @property
-    def rejections(self) -> dict[str, int]:
-        """The drops as a rejection count under OUT_OF_ORDER (the nodes' and the replay's key),
-        empty when there were none."""
-        return {OUT_OF_ORDER: self.order.dropped_old} if self.order.dropped_old else {}
+    def __len__(self) -> int:
+        return int(self.order[0]['held'])
 
-    def _feed(self, ready, due=None) -> list:
-        if not ready:
-            return []
-        return [(p.name, estimate) for p in self.pipelines for estimate in p.feed(ready, due)]
+
+@njit
+def push(o, held, r):
+    """Take reading r (not a mount): hold it, or drop it (counted) when it is older than what was
+    released already. A command is held at its arrival stamp, not waited for."""
+    if o.held == held.size:                        # full: the oldest goes first
+        _remove(o, held, _oldest(o))
+    stamp = r.stamp
+    if r.kind == COMMAND:
+        _insert(o, held, r, max(stamp, o.released), _COMMAND_RANK)
+        return
+    if stamp < o.released:
+        o.dropped += 1
+        o.first_dropped = min(o.first_dropped, stamp)
+    else:
+        _insert(o, held, r, stamp, r.kind)
+    if stamp > o.watermark[r.kind]:
+        o.watermark[r.kind] = stamp
+    o.first = min(o.first, stamp)
+
+
+@njit
+def release(o, held, out):
+    """Move the held reading that is next in stamp order into out (a READING record) if every
+    live stream has reached its stamp; False when none may go yet."""
+    if o.held == 0:
+        return False
+    newest = -math.inf
+    for w in o.watermark:
+        newest = max(newest, w)
+    if newest == -math.inf:
+        return False
+    starting = newest - o.first <= o.max_wait
+    ready_until = math.inf
+    for w in o.watermark:
+        if w >= newest - o.max_wait or (starting and w == -math.inf):
+            ready_until = min(ready_until, w)
+    i = _oldest(o)
+    if o.key_stamp[i] > ready_until:
+        return False
+    _take(o, held, i, out)
+    return True
+
+
+@njit
+def release_any(o, held, out):
+    """Move the oldest held reading into out, whatever the streams (the end of a bag, a
+    shutdown); False when none is held."""
+    if o.held == 0:
+        return False
+    _take(o, held, _oldest(o), out)
+    return True
+
+
+@njit
+def _take(o, held, i, out):
+    o.released = max(o.released, o.key_stamp[i])
+    _copy(held[i], out)
+    _remove(o, held, i)
+
+
+@njit
+def _copy(src, dst):
+    """dst <- src, two READING records, field by field."""
+    dst.kind, dst.stamp, dst.left, dst.right = src.kind, src.stamp, src.left, src.right
+    copy_vector(dst.rate, src.rate)
+    copy_vector(dst.rate_cov, src.rate_cov)
+    copy_vector(dst.orientation, src.orientation)
+    copy_vector(dst.orientation_cov, src.orientation_cov)
+    dst.v, dst.omega = src.v, src.omega
+    copy_vector(dst.twist_var, src.twist_var)
+
+
+@njit
+def _oldest(o):
+    """The row of the held reading first in order: (stamp, rank, arrival) smallest."""
+    best = 0
+    for i in range(1, o.held):
+        if (o.key_stamp[i] < o.key_stamp[best] or (o.key_stamp[i] == o.key_stamp[best] and (
+                o.key_rank[i] < o.key_rank[best] or (o.key_rank[i] == o.key_rank[best]
+                                                     and o.key_arrival[i] < o.key_arrival[best])))):
+            best = i
+    return best
+
+
+@njit
+def _insert(o, held, r, stamp, rank):
+    i = o.held
+    _copy(r, held[i])
+    o.key_stamp[i], o.key_rank[i], o.key_arrival[i] = stamp, rank, o.arrivals
+    o.arrivals += 1
+    o.held += 1
+
+
+@njit
+def _remove(o, held, i):
+    """Remove held row i: the last row takes its place."""
+    last = o.held - 1
+    if i != last:
+        _copy(held[last], held[i])
+        o.key_stamp[i], o.key_rank[i], o.key_arrival[i] = o.key_stamp[last], o.key_rank[last], o.key_arrival[last]
+    o.held = last
+
+
+@njit
+def recorder_interleave(kinds, stamps, expected, lag):
+    """The order (indices) in which the replay hands a bag's readings to the stamp order.
+
+    A recorder held up for a moment (a loaded machine, a stalled link) writes one topic's
+    readings after newer ones of another. This re-interleaves the sensor topics by stamp, each
+    kept in its own order (a stamp going back within a topic is left to the stamp order, which
+    drops it as a node does). A reading waits until every sensor topic expected or seen has one
+    waiting (the oldest of those goes; on a tie the first in the bag), or until it is ``lag`` s
+    older than the newest stamp read: a topic silent that long is not waited for. Commands and
+    mounts go right after the sensor readings that came before them in the bag, so that where
+    the recorder kept up they reach the stamp order in bag order.
+
+    kinds, stamps: (n,) of the bag's readings in bag order (stamps: a sensor reading's, a
+    command's or a mount's arrival). expected: (len(SENSOR_KINDS),) bool, the topics the bag has.
+    """
+    n = kinds.size
+    out = np.empty(n, np.int64)
+    n_out = 0
+    topic_items = [np.flatnonzero(kinds == k) for k in range(_STREAMS)]
+    others = np.flatnonzero(kinds >= _STREAMS)
+    head = np.zeros(_STREAMS, np.int64)
+    tail = np.zeros(_STREAMS, np.int64)
+    exists = expected.copy()
+    other_head = other_tail = 0
+    newest = -math.inf
+    for i in range(n + 1):
+        at_end = i == n
+        if not at_end:
+            if kinds[i] < _STREAMS:
+                k = kinds[i]
+                exists[k] = True
+                tail[k] += 1
+                newest = max(newest, stamps[i])
+            else:
+                other_tail += 1
+        older_than = math.inf if at_end else newest - lag
+        while True:
+            first_place = n
+            best = -1
+            best_topic = -1
+            heads = 0
+            queues = 0
+            for k in range(_STREAMS):
+                if exists[k]:
+                    queues += 1
+                if head[k] < tail[k]:
+                    heads += 1
+                    j = topic_items[k][head[k]]
+                    first_place = min(first_place, j)
+                    if best < 0 or stamps[j] < stamps[best] or (stamps[j] == stamps[best] and j < best):
+                        best, best_topic = j, k
+            while other_head < other_tail and others[other_head] < first_place:
+                out[n_out] = others[other_head]
+                n_out += 1
+                other_head += 1
+            if heads == 0 or (heads < queues and stamps[best] > older_than):
+                break
+            head[best_topic] += 1
+            out[n_out] = best
+            n_out += 1
+    return out[:n_out]
+

@@ -1,269 +1,180 @@
-"""From raw core readings to estimates: one door per sensor kind, then one estimator.
+"""An estimator fed with readings: the facade over the compiled per-reading code.
 
-A ``Pipeline`` checks each reading (finite values, a stamp that moves forward, a clock that does
-not jump back), turns wheel angles into wheel motions and IMU samples into base_link yaw readings
-once, and hands them to its estimator. Rejections are counted by reason in ``rejected``. The ROS
-nodes, the offline replay and the closed-loop simulation all use this same class.
+A ``Pipeline`` holds one estimator's settings and state (records.SETTINGS, STATE) and feeds it
+readings (records.READING arrays) through diffbot.estimation.step, optionally in stamp order
+(diffbot.estimation.ordering): the ROS nodes, the offline replay and the closed-loop simulation
+all run it. ``wheels``, ``imu``, ``odometry`` and ``command`` take one core reading
+(diffbot.types) for callers that have them one at a time.
 """
 from __future__ import annotations
 
 import math
 from collections import Counter
 from dataclasses import dataclass, field
-from typing import Optional, Sequence
+from typing import Optional
 
 import numpy as np
 
-from diffbot import config as cfg
-from diffbot.estimation.dead_reckoning import DeadReckoning, DeadReckoningConfig
-from diffbot.estimation.ekf import Ekf, EkfConfig
-from diffbot.estimation.ekf_paper import PaperEkf, PaperEkfConfig
-from diffbot.estimation.imu_mount import ImuMount, MountConfig
-from diffbot.estimation.sensors import SensorModels, SensorsConfig
-from diffbot.kinematics import RobotGeometry, WheelMotionTracker
-from diffbot.types import BodyTwist, Estimate, ImuSample, Pose2D, WheelAngles, WheelMotion, YawReading
-
-ESTIMATORS = ('ekf', 'dead_reckoning', 'ekf_paper')
+from diffbot.estimation import records, step
+from diffbot.estimation.config import EstimationConfig, load_estimation_config, load_geometry
+from diffbot.estimation.mount import ImuMount
+from diffbot.estimation.ordering import Ordering
+from diffbot.estimation.records import COMMAND, ESTIMATE, ESTIMATORS, KINDS, MOUNT, ODOMETRY, READING
+from diffbot.estimation.settings import initial_state, settings
+from diffbot.kinematics import RobotGeometry
+from diffbot.types import BodyTwist, Estimate, ImuSample, Pose2D, WheelAngles
 
 #: The sensors each estimator takes readings from: dead reckoning integrates the encoders alone
-#: (its IMU door ignores every sample), so a node or a simulation need not read the IMU for it.
+#: (it ignores every IMU reading), so a node or a simulation need not read the IMU for it.
 SENSORS_USED = {'ekf': ('encoders', 'imu'), 'ekf_paper': ('encoders', 'imu'), 'dead_reckoning': ('encoders',)}
-
-#: Beyond these a reading is not physical for a small ground robot: rejected, not integrated.
-MAX_SPEED = 20.0          # m/s, body or wheel
-MAX_RATE = 50.0           # rad/s, body yaw rate (a 2000 deg/s gyro saturates at 35)
-
-
-@dataclass(frozen=True)
-class EstimationConfig:
-    """Everything config/estimation.yaml holds, one section per part.
-
-    reorder_wait: s of message time a reading waits for the other sensors' readings so that all
-    are fed in stamp order (diffbot.estimation.ordering), online and in the replay alike (the
-    replay first undoes the recorder's interleaving of the topics: replay.TopicInterleave); a
-    sensor silent for longer is not waited for.
-    """
-    reorder_wait: float = 0.1
-    ekf: EkfConfig = EkfConfig()
-    ekf_paper: PaperEkfConfig = PaperEkfConfig()
-    dead_reckoning: DeadReckoningConfig = DeadReckoningConfig()
-    sensors: SensorsConfig = SensorsConfig()
-    imu_mount: MountConfig = MountConfig(roll=math.pi)
-
-
-def load_estimation_config(path=None) -> EstimationConfig:
-    """config/estimation.yaml (or ``path``) as an EstimationConfig."""
-    path = cfg.CONFIG_DIR / 'estimation.yaml' if path is None else path
-    return cfg.from_mapping(EstimationConfig, cfg.load_yaml(path))
-
-
-def load_geometry(path=None) -> RobotGeometry:
-    """config/robot.yaml (or ``path``) as a RobotGeometry."""
-    path = cfg.CONFIG_DIR / 'robot.yaml' if path is None else path
-    return cfg.from_mapping(RobotGeometry, cfg.load_yaml(path))
-
-
-class FilterFusion:
-    """Gives a measurement-door filter (Ekf, PaperEkf) the per-sensor interface of an estimator."""
-
-    def __init__(self, filt, sensors: SensorModels):
-        self.filter = filt
-        self.sensors = sensors
-        self.name = filt.name
-
-    def _fuse(self, measurement) -> Optional[Estimate]:
-        if measurement is None:
-            return None
-        return self.filter.estimate() if self.filter.update(measurement) else None
-
-    def on_wheel_motion(self, m: WheelMotion) -> Optional[Estimate]:
-        return self._fuse(self.sensors.encoders(m))
-
-    def on_yaw(self, r: YawReading) -> Optional[Estimate]:
-        rate = self._fuse(self.sensors.gyro(r))
-        absolute = self._fuse(self.sensors.imu_orientation(r))
-        return absolute or rate
-
-    def on_odometry(self, t: BodyTwist) -> Optional[Estimate]:
-        return self._fuse(self.sensors.odometry(t))
-
-    def on_command(self, cmd: BodyTwist) -> None:
-        self.filter.set_command(cmd)
-
-    def reset(self, t=None) -> None:
-        self.filter.reset(t)
-
-    @property
-    def rejected(self) -> Counter:
-        return self.filter.rejected
-
-    def estimate(self) -> Estimate:
-        return self.filter.estimate()
 
 
 @dataclass
 class InputStats:
-    """Counts of what a pipeline took and rejected, by sensor and reason."""
+    """Counts of what a pipeline let in and what its door rejected, by kind and reason."""
     accepted: Counter = field(default_factory=Counter)
     rejected: Counter = field(default_factory=Counter)
 
 
 class Pipeline:
-    """One estimator fed through one door per sensor kind.
+    """One estimator (``name``, of records.ESTIMATORS) and its state.
 
-    wheels(WheelAngles), imu(ImuSample), odometry(BodyTwist) return the estimate the reading
-    produced (None when it produced none); command(BodyTwist) sets the input.
+    geometry, config: config/robot.yaml's and config/estimation.yaml's by default. initial_pose:
+    in odom. mount: the IMU's (an ImuMount), the configuration's by default. ordered: feed the
+    readings in stamp order (with config.reorder_wait), as the nodes and the replay do.
     """
 
-    def __init__(self, estimator, geometry: RobotGeometry, mount: ImuMount, clock_jump_back: float = 1.0):
-        self.estimator = estimator
-        self.name = estimator.name
-        self.geometry = geometry
-        self.mount = mount
-        self.clock_jump_back = clock_jump_back
-        self.tracker = WheelMotionTracker(geometry)
-        self.stats = InputStats()
-        self._latest: Optional[Estimate] = None
-        self._last_stamp: Optional[float] = None
+    def __init__(self, name: str, geometry: Optional[RobotGeometry] = None,
+                 config: Optional[EstimationConfig] = None, initial_pose: Pose2D = Pose2D(0.0, 0.0, 0.0),
+                 mount: Optional[ImuMount] = None, ordered: bool = False):
+        self.name = name
+        self.geometry = load_geometry() if geometry is None else geometry
+        self.config = load_estimation_config() if config is None else config
+        self.settings = settings(name, self.geometry, self.config, initial_pose)
+        self._mount = ImuMount(self.config.imu_mount) if mount is None else mount
+        self.state = initial_state(self.settings, self._mount)
+        self.ordering = Ordering(self.config.reorder_wait) if ordered else None
+        self._scratch = records.readings(1)
+        self._latest: Optional[np.ndarray] = None     # the last ESTIMATE made
+        self._out = np.zeros(64, ESTIMATE)
 
-    def _admit(self, kind: str, stamp: float, values: Sequence[float], bound: float = math.inf) -> bool:
-        """Reject unstamped, non-finite or unphysical (beyond ``bound``) readings; reset
-        everything when the clock jumps back. values: the reading's numbers, as floats."""
-        if not (math.isfinite(stamp) and stamp > 0.0):
-            self.stats.rejected[f'{kind}/stamp'] += 1
-            return False
-        if not all(map(math.isfinite, values)):
-            self.stats.rejected[f'{kind}/non_finite'] += 1
-            return False
-        if max(map(abs, values)) > bound:
-            self.stats.rejected[f'{kind}/out_of_range'] += 1
-            return False
-        if self._last_stamp is not None and stamp < self._last_stamp - self.clock_jump_back:
-            self.stats.rejected['clock/jumped_back'] += 1
-            self.estimator.reset(None)
-            self.tracker.reset()
-            self._last_stamp = None
-        self._last_stamp = stamp if self._last_stamp is None else max(self._last_stamp, stamp)
-        self.stats.accepted[kind] += 1
-        return True
+    # ------------------------------------------------------------------------------- feeding
+    def feed(self, readings: np.ndarray) -> np.ndarray:
+        """Run readings (a READING array, in arrival order) through the estimator; the estimates
+        they produced (an ESTIMATE array). A mount among them is applied at its place."""
+        out = self._buffer(readings.size)
+        made, start = 0, 0
+        while True:
+            if self.ordering is None:
+                n, stop = step.feed(self.settings, self.state, readings, start, out[made:])
+            else:
+                n, stop = step.feed_ordered(self.settings, self.state, self.ordering.order, self.ordering.held,
+                                            readings, start, out[made:], self._scratch)
+            made += n
+            if stop == readings.size:
+                break
+            self.mount = ImuMount.from_quaternion(readings[stop]['orientation'])
+            start = stop + 1
+        return self._keep(out[:made])
 
-    def _keep(self, estimate: Optional[Estimate]) -> Optional[Estimate]:
-        if estimate is not None:
-            self._latest = estimate
-        return estimate
+    def flush(self) -> np.ndarray:
+        """Run every reading the stamp order still holds (the end of a bag, a shutdown)."""
+        if self.ordering is None:
+            return np.zeros(0, ESTIMATE)
+        out = self._buffer(len(self.ordering))
+        n = step.flush(self.settings, self.state, self.ordering.order, self.ordering.held, out, self._scratch)
+        return self._keep(out[:n])
+
+    def restart_ordering(self) -> None:
+        """Forget the readings the stamp order holds and order afresh (a clock that jumped back)."""
+        if self.ordering is not None:
+            self.ordering = Ordering(self.config.reorder_wait)
+
+    def _buffer(self, n: int) -> np.ndarray:
+        """Room for the estimates of n readings (and of those the order holds)."""
+        need = n + (len(self.ordering) if self.ordering is not None else 0)
+        if need > self._out.size:
+            self._out = np.zeros(max(need, 2 * self._out.size), ESTIMATE)
+        return self._out
+
+    def _keep(self, made: np.ndarray) -> np.ndarray:
+        if made.size:
+            self._latest = made[-1].copy()
+        return made.copy()
 
     def wheels(self, angles: WheelAngles) -> Optional[Estimate]:
-        if not self._admit('wheels', angles.stamp, (angles.left, angles.right)):
-            return None
-        before = self.tracker.rejections
-        motion = self.tracker.update(angles)
-        if self.tracker.rejections > before:
-            self.stats.rejected['wheels/jump_or_stamp'] += 1
-        return self._keep(self.estimator.on_wheel_motion(motion)) if motion else None
+        return self._one(records.reading_of(angles))
 
     def imu(self, sample: ImuSample) -> Optional[Estimate]:
-        if not self._admit('imu', sample.stamp, np.ravel(sample.angular_velocity).tolist(), MAX_RATE):
-            return None
-        return self._keep(self.estimator.on_yaw(self.mount.to_base(sample)))
-
-    def yaw(self, reading: YawReading) -> Optional[Estimate]:
-        """A yaw reading already in base_link (the IMU sample's mount already applied)."""
-        if not self._admit('imu', reading.stamp, (reading.yaw_rate,), MAX_RATE):
-            return None
-        return self._keep(self.estimator.on_yaw(reading))
+        return self._one(records.reading_of(sample))
 
     def odometry(self, twist: BodyTwist) -> Optional[Estimate]:
-        if not self._admit('odometry', twist.stamp, (twist.v / MAX_SPEED, twist.omega / MAX_RATE), 1.0):
-            return None
-        return self._keep(self.estimator.on_odometry(twist))
+        return self._one(records.reading_of(twist, ODOMETRY))
 
     def command(self, cmd: BodyTwist) -> None:
-        if not (math.isfinite(cmd.v) and math.isfinite(cmd.omega)):
-            self.stats.rejected['command/non_finite'] += 1
-        elif abs(cmd.v) > MAX_SPEED or abs(cmd.omega) > MAX_RATE:
-            self.stats.rejected['command/out_of_range'] += 1
-        else:
-            self.estimator.on_command(cmd)
+        self.feed(records.reading_of(cmd, COMMAND))
 
-    def feed(self, readings, due=None) -> list[Estimate]:
-        """Feed (kind, reading) pairs in their order, kind 'wheels', 'imu', 'odometry' or
-        'cmd_vel' (a command); the estimates they produced, those whose stamp ``due`` accepts
-        when it is given (it is asked of each in order)."""
-        out = []
-        for kind, reading in readings:
-            if kind == 'cmd_vel':
-                self.command(reading)
-                continue
-            estimate = getattr(self, kind)(reading)      # wheels, imu or odometry
-            if estimate is not None and (due is None or due(estimate.stamp)):
-                out.append(estimate)
-        return out
+    def _one(self, reading: np.ndarray) -> Optional[Estimate]:
+        made = self.feed(reading)
+        return records.estimate_of(made[-1], self.name) if made.size else None
 
+    # ------------------------------------------------------------------------------- results
     def latest(self) -> Optional[Estimate]:
-        return self._latest
+        """The last estimate made; None before the first."""
+        return None if self._latest is None else records.estimate_of(self._latest, self.name)
+
+    @property
+    def mount(self) -> ImuMount:
+        return self._mount
+
+    @mount.setter
+    def mount(self, mount: ImuMount) -> None:
+        """A new IMU mount, for the readings from now on."""
+        self._mount = mount
+        self.state[0]['mount'] = mount.R
 
     @property
     def rejections(self) -> Counter:
-        """All rejections: the door's and the estimator's own (gating, late stamps)."""
-        return self.stats.rejected + self.estimator.rejected
+        """Every rejection so far by 'source/reason': the door's, the estimator's and the stamp
+        order's drops ('order/out_of_order')."""
+        counts = Counter(records.rejection_counts(self.state[0]['rejected']))
+        if self.ordering is not None and self.ordering.dropped:
+            counts['order/out_of_order'] = self.ordering.dropped
+        return counts
+
+    @property
+    def stats(self) -> InputStats:
+        """The readings let in by kind, and the door's rejections."""
+        accepted = Counter({kind: int(n) for kind, n in zip(KINDS, self.state[0]['accepted'].tolist()) if n})
+        door = Counter({k: v for k, v in self.rejections.items() if k in records.DOOR_KEYS})
+        return InputStats(accepted, door)
+
+    @property
+    def x(self) -> np.ndarray:
+        """The estimator's state vector (a view)."""
+        return self.state[0]['x'][:int(self.settings[0]['n'])]
+
+    @property
+    def P(self) -> np.ndarray:
+        """Its covariance (a view)."""
+        n = int(self.settings[0]['n'])
+        return self.state[0]['P'][:n, :n]
+
+    @property
+    def gyro_bias(self) -> float:
+        """The EKF's gyro bias estimate, rad/s (0 without the bias state)."""
+        return float(self.x[5]) if self.settings[0]['estimator'] == records.EKF and self.x.size == 6 else 0.0
+
+    @property
+    def resets(self) -> int:
+        return int(self.state[0]['resets'])
 
 
-class PublishSlots:
-    """A ``due`` for ``feed``: the first estimate of each 1 / ``rate`` s slot of message time
-    is due (every estimate with a rate of 0). Called with each estimate's stamp (s) in order, it
-    says whether that one is due and takes its slot; ``select(stamps)`` does so for several in
-    order; ``opens(stamp)`` says whether an estimate of that stamp would be, taking nothing. A
-    stamp more than a second's slots behind the last one taken (a clock that jumped back)
-    starts the slots over."""
-
-    def __init__(self, rate: float):
-        self.rate = rate
-        self.last: Optional[int] = None          # the slot taken last
-
-    def reset(self) -> None:
-        self.last = None
-
-    def opens(self, stamp: float) -> bool:
-        return self.rate <= 0.0 or _opens(math.floor(stamp * self.rate), self.last, self.rate)
-
-    def __call__(self, stamp: float) -> bool:
-        return bool(self.select((stamp,)))
-
-    def select(self, stamps) -> list[int]:
-        """The positions in ``stamps`` (s, in order) of the estimates that are due."""
-        rate, last = self.rate, self.last
-        if rate <= 0.0:
-            return list(range(len(stamps)))
-        due = []
-        for i, stamp in enumerate(stamps):
-            slot = math.floor(stamp * rate)
-            if _opens(slot, last, rate):
-                last = slot
-                due.append(i)
-        self.last = last
-        return due
-
-
-def _opens(slot: int, last: Optional[int], rate: float) -> bool:
-    """Whether ``slot`` opens after ``last`` was taken (PublishSlots)."""
-    return last is None or slot > last or slot < last - rate
-
-
-def make_pipeline(name: str, geometry: Optional[RobotGeometry] = None,
-                  config: Optional[EstimationConfig] = None,
-                  initial_pose: Pose2D = Pose2D(0.0, 0.0, 0.0),
-                  mount: Optional[ImuMount] = None) -> Pipeline:
+def make_pipeline(name: str, geometry: Optional[RobotGeometry] = None, config: Optional[EstimationConfig] = None,
+                  initial_pose: Pose2D = Pose2D(0.0, 0.0, 0.0), mount: Optional[ImuMount] = None,
+                  ordered: bool = False) -> Pipeline:
     """A pipeline for estimator ``name`` (one of ESTIMATORS), from config files by default."""
-    geometry = load_geometry() if geometry is None else geometry
-    config = load_estimation_config() if config is None else config
-    mount = ImuMount(config.imu_mount) if mount is None else mount
-    sensors = SensorModels(geometry, config.sensors, geometry.track_width * config.ekf.track_width_multiplier)
-    if name == 'ekf':
-        estimator = FilterFusion(Ekf(geometry, config.ekf, initial_pose), sensors)
-    elif name == 'ekf_paper':
-        estimator = FilterFusion(PaperEkf(geometry, config.ekf_paper, initial_pose), sensors)
-    elif name == 'dead_reckoning':
-        estimator = DeadReckoning(geometry, config.dead_reckoning, initial_pose)
-    else:
-        raise ValueError(f'unknown estimator {name!r} (known: {", ".join(ESTIMATORS)})')
-    return Pipeline(estimator, geometry, mount, config.ekf.clock_jump_back)
+    return Pipeline(name, geometry, config, initial_pose, mount, ordered)
+
+
+

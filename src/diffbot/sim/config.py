@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping, Optional
 
 from diffbot.config import CONFIG_DIR, from_mapping, load_yaml, require_non_negative, require_positive
-from diffbot.estimation.imu_mount import MountConfig
+from diffbot.estimation.config import MountConfig
 from diffbot.wheel_loop import WHEEL_LOOP_FILE, WheelLoopConfig
 
 SIM_FILE = CONFIG_DIR / 'sim.yaml'
