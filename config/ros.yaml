@@ -43,7 +43,6 @@ estimator:
   publish_rate: 50.0           # Hz of message time; 0 publishes every estimate
   planar_variance: 1.0e-9      # m^2, rad^2: z, roll, pitch of a robot on the floor
   queue_size: 200
-  compiled: true               # the estimators' steps compiled (the same estimates, less CPU); false: the classes
 
 controller:
   pose_timeout: 0.5            # s; an older estimate is not acted on (zero command, status 'holding')

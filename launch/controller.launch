@@ -12,9 +12,6 @@
      record:=true bag:=FILE          rosbag record of the plant's topics and both estimates
      sim:=true                       the plant is simulated: use /clock (use_sim_time)
      exit_when_done:=true            end the whole launch once the trajectory is done
-     compiled:=false                 the estimator nodes run their classes instead of the
-                                     compiled pipeline (the same estimates; default:
-                                     config/ros.yaml estimator.compiled)
      cmd_vel_stamped:=false          do not also publish each computed command on
                                      /robot_controller/cmd_vel_stamped (geometry_msgs/
                                      TwistStamped, stamped with its estimate's stamp)
@@ -35,7 +32,6 @@
   <arg name="bag" default="$(eval optenv('ROS_HOME', env('HOME') + '/.ros') + '/diffbot.bag')"/>
   <arg name="respawn" default="false"/>
   <arg name="cmd_vel_stamped" default="true"/>
-  <arg name="compiled" default=""/>
   <arg name="sim" default="false"/>
   <arg name="use_sim_time" default="$(arg sim)"/>
   <!-- false when another launch file of the same roslaunch (sim.launch) loaded them already -->
@@ -50,12 +46,10 @@
     <node name="dead_reckoning" pkg="diffbot" type="estimator" output="screen" required="true">
       <param name="estimator" value="dead_reckoning"/>
       <param name="publish_tf" value="$(eval estimator == 'dead_reckoning')"/>
-      <param name="compiled" value="$(arg compiled)" unless="$(eval compiled == '')"/>
     </node>
     <node name="ekf" pkg="diffbot" type="estimator" output="screen" required="true">
       <param name="estimator" value="$(arg ekf)"/>
       <param name="publish_tf" value="$(eval estimator == 'ekf')"/>
-      <param name="compiled" value="$(arg compiled)" unless="$(eval compiled == '')"/>
     </node>
   </group>
 

@@ -15,7 +15,6 @@
   <arg name="record" default="false"/>
   <arg name="exit_when_done" default="false"/>
   <arg name="respawn" default="false"/>
-  <arg name="compiled" default=""/>
   <arg name="bag" default="$(eval optenv('ROS_HOME', env('HOME') + '/.ros') + '/diffbot.bag')"/>
 
   <include file="$(dirname)/plant.launch">
@@ -37,7 +36,6 @@
     <arg name="record" value="$(arg record)"/>
     <arg name="exit_when_done" value="$(arg exit_when_done)"/>
     <arg name="respawn" value="$(arg respawn)"/>
-    <arg name="compiled" value="$(arg compiled)"/>
     <arg name="bag" value="$(arg bag)"/>
   </include>
 </launch>

@@ -44,10 +44,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
+import numpy as np
+
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / 'src'))
 
-from diffbot.bagio import BagReader, Topics  # noqa: E402
+from diffbot.bag import read_bag  # noqa: E402
+from diffbot.estimation.records import COMMAND, KINDS  # noqa: E402
 from diffbot.config import from_mapping, load_yaml  # noqa: E402
 from diffbot.ros.launcher import Process, Roscore, RosLaunch, free_port  # noqa: E402
 from diffbot.safety import CommandGuardConfig  # noqa: E402
@@ -55,7 +58,7 @@ from diffbot.sim.scenario import Scenario, load_scenario  # noqa: E402
 
 #: The bags of bags/: five open-loop scenarios and two closed-loop runs (lqr on the EKF).
 RECORDED = ('out_and_back', 'slip', 'gyro_bias', 'imu_dropout', 'kidnap', 'paper', 'straight')
-#: What the plant publishes (the bag contract of diffbot.bagio, plus the ground truth).
+#: What the plant publishes (the bag contract of diffbot.bag.contract, plus the ground truth).
 PLANT_TOPICS = ('/joint_states', '/imu/data', '/cmd_vel', '/ground_truth/odom')
 STATIC_TOPICS = ('/tf_static',)
 MAX_BAG_BYTES = 2_000_000
@@ -244,19 +247,17 @@ def check_bag(scenario: Scenario, bag: Path, topics) -> Recording:
     size = bag.stat().st_size
     if size > MAX_BAG_BYTES:
         raise RecordingError(f'{bag}: {size} bytes, more than {MAX_BAG_BYTES}')
-    reader = BagReader(bag, Topics())
-    counts: dict = {}
-    cmd_times, truth_times = [], []
-    for item in reader:
-        counts[item.kind] = counts.get(item.kind, 0) + 1
-        if item.kind == 'cmd_vel':
-            cmd_times.append(item.bag_time)
-        elif item.kind == 'truth':
-            truth_times.append(item.reading.stamp)
-    missing = [t for t in topics if t not in reader.available]
+    data = read_bag(bag)
+    kinds = data.readings['kind']
+    counts = {KINDS[k]: int(n) for k, n in zip(*np.unique(kinds, return_counts=True))}
+    if len(data.truth):
+        counts['truth'] = len(data.truth)
+    cmd_times = data.bag_time[kinds == COMMAND].tolist()
+    truth_times = data.truth[:, 0].tolist()
+    missing = [t for t in topics if t not in data.available]
     if missing:
         raise RecordingError(f'{bag}: no messages on {", ".join(missing)} '
-                             f'(it has {", ".join(sorted(reader.available))})')
+                             f'(it has {", ".join(sorted(data.available))})')
     limit, clock_start = plant_config()
     gaps = [b - a for a, b in zip(cmd_times, cmd_times[1:])]
     if len(cmd_times) < 2 or max(gaps) >= limit:

@@ -66,19 +66,13 @@ build_workspace() {
 }
 
 compile_kernels() {
-  # numba compiles the estimators' arithmetic (the EKF's, dead reckoning's, the paper filter's),
-  # the compiled replay and the simulator's physics on first use and caches them beside the
-  # source; doing it here keeps the first node or test from spending seconds on it (a no-op
-  # once cached).
+  # numba compiles the estimators' per-reading code (diffbot.estimation.step) and the
+  # simulator's physics on first use and caches them beside the source; doing it here keeps the
+  # first node or test from spending a minute or two on it (a no-op once cached).
   "$VENV/bin/python" -c "
-from diffbot import replay_order
-from diffbot.estimation import dead_reckoning, ekf_batch, ekf_math, ekf_paper
+from diffbot.estimation.pipeline import compile_all
 from diffbot.sim import plant
-ekf_math.compile_all()
-dead_reckoning.compile_all()
-ekf_paper.compile_all()
-replay_order.compile_all()
-ekf_batch.compile_all()
+compile_all()
 plant.compile_all()"
 }
 

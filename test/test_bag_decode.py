@@ -1,84 +1,64 @@
-"""The batch decoder gives exactly what rosbags' generic deserialiser and bagio's decoders give.
+"""The batch decoder gives exactly what rosbags' generic deserialiser gives, field for field.
 
-Each bag is read twice: by ``BagReader`` (whose messages go through diffbot.bag_decode) and by a
-reference that deserialises every message with rosbags and decodes it with bagio's per-message
-functions, as BagReader did before. The items must agree field for field, bit for bit.
+Each bag is read twice: by ``read_bag`` (whose messages are decoded many at a time by
+diffbot.bag.decode where they have the contract's layout) and by a reference that deserialises
+every message with rosbags and decodes it one by one (diffbot.bag.decode.decode_message). The
+readings and the ground truth must agree, bit for bit, and so must the counts of what could not
+be decoded.
 """
 import math
 import struct
 
 import numpy as np
 import pytest
+from rosbags.rosbag1 import Reader
+from rosbags.typesys import Stores, get_typestore
 
-from diffbot import bag_decode, bagio
-from diffbot.bag_columns import item_row, read_columns
-from diffbot.bagio import ITEM_KINDS, BagReader, BagWriter, Topics
+from diffbot.bag import BagWriter, Topics, decode, read_bag, reader as bag_reader
+from diffbot.bag.contract import MSG_IMU, MSG_JOINT_STATE
+from diffbot.estimation import records
 from diffbot.types import BodyTwist, ImuSample, Pose2D, WheelAngles
 
-WANTED = {'/joint_states': 'wheels', '/imu/data': 'imu', '/cmd_vel': 'cmd_vel',
-          '/ground_truth/odom': 'truth', '/odom': 'odometry'}
 TOPICS = Topics(odometry='/odom')
+WANTED = TOPICS.kinds()
 
 
-def generic_items(path):
-    """Every wanted message through rosbags' deserialiser and bagio's decoders, in bag order, and
-    the reader that decoded them, holding rosbags' count of them and the rejections."""
-    from rosbags.rosbag1 import Reader
-    reader = BagReader(path, TOPICS)
-    store = bagio._typestore()
-    items = []
+def generic(path):
+    """Every wanted message through rosbags' deserialiser and decode_message, in bag order:
+    (readings, truth, rejected)."""
+    store = get_typestore(Stores.ROS1_NOETIC)
+    rows, truth, rejected = [], [], {}
     with Reader(path) as bag:
         conns = [c for c in bag.connections if c.topic in WANTED]
-        reader.message_count = sum(c.msgcount for c in conns)
-        for c in conns:
-            reader._check_type(store, c.topic, c.msgtype, c.msgdef.data, c.msgtype)
         for conn, t_ns, raw in bag.messages(connections=conns):
-            items.extend(reader._decode(store, WANTED[conn.topic], conn.topic, conn.msgtype, t_ns * 1e-9, raw))
-    return items, reader
-
-
-def same(a, b) -> bool:
-    if type(a) is not type(b):
-        return False
-    if isinstance(a, np.ndarray):
-        return a.shape == b.shape and a.dtype == b.dtype and np.array_equal(a, b, equal_nan=True)
-    if hasattr(a, '__dataclass_fields__'):
-        return all(same(getattr(a, f), getattr(b, f)) for f in a.__dataclass_fields__)
-    if isinstance(a, float):
-        return a == b or (math.isnan(a) and math.isnan(b))
-    return a == b
+            kind = WANTED[conn.topic]
+            try:
+                msg = store.deserialize_ros1(raw, conn.msgtype)
+            except Exception as exc:
+                key = f'{conn.topic}/undecodable ({type(exc).__name__})'
+                rejected[key] = rejected.get(key, 0) + 1
+                continue
+            try:
+                if kind == 'truth':
+                    truth.append(decode.decode_truth(msg))
+                else:
+                    rows += decode.decode_message(kind, msg, t_ns * 1e-9, lambda: records.readings(1)[0])
+            except ValueError as exc:
+                key = f'{conn.topic}/{exc}'
+                rejected[key] = rejected.get(key, 0) + 1
+    return np.array(rows, dtype=records.READING).reshape(-1), np.array(truth, dtype=float).reshape(-1, 4), rejected
 
 
 def assert_fast_equals_generic(path):
-    reader = BagReader(path, TOPICS)
-    fast = list(reader)
-    reference, generic = generic_items(path)
-    assert len(fast) == len(reference)
-    assert reader.message_count == generic.message_count
-    mismatched = [i for i, (a, b) in enumerate(zip(fast, reference)) if not same(a, b)]
-    assert not mismatched, (fast[mismatched[0]], reference[mismatched[0]])
-    assert reader.rejected == generic.rejected
-    assert_columns_equal_items(path)
-    return fast
-
-
-def assert_columns_equal_items(path):
-    """bag_columns' tables hold what iterating the reader gives, item for item (no odometry:
-    it has no table), and the same error where the bag breaks off."""
-    reader, items, error = BagReader(path), [], None
-    try:
-        for item in reader:
-            items.append(item)
-    except bagio.BagError as exc:
-        error = str(exc)
-    columns = read_columns(path)
-    assert columns.error == error
-    assert (columns.rejected, columns.message_count) == (reader.rejected, reader.message_count)
-    assert len(columns.code) == len(items)
-    for i, item in enumerate(items):
-        assert (ITEM_KINDS[columns.code[i]], columns.bag_time[i]) == (item.kind, item.bag_time)
-        row = columns.tables[item.kind][columns.row[i]]
-        assert np.array_equal(row, np.array(item_row(item)), equal_nan=True), (item, row)
+    data = read_bag(path, TOPICS)
+    readings, truth, rejected = generic(path)
+    assert data.error is None
+    assert len(data.readings) == len(readings)
+    mismatched = [i for i in range(len(readings)) if data.readings[i].tobytes() != readings[i].tobytes()]
+    assert not mismatched, (data.readings[mismatched[0]], readings[mismatched[0]])
+    assert data.truth.tobytes() == truth.tobytes()
+    assert data.rejected == rejected
+    return data
 
 
 def imu(stamp, rate=0.3, orientation=None, cov=np.diag([4e-4] * 3)):
@@ -104,8 +84,9 @@ def write_contract_bag(path, n=60, imu_frame='imu_link'):
 def test_contract_bag_decodes_field_for_field_like_the_generic_path(tmp_path):
     path = tmp_path / 'contract.bag'
     write_contract_bag(path)
-    items = assert_fast_equals_generic(path)
-    assert {i.kind for i in items} == {'imu', 'wheels', 'cmd_vel', 'truth', 'odometry'}
+    data = assert_fast_equals_generic(path)
+    assert set(data.readings['kind'].tolist()) == {records.IMU, records.WHEELS, records.COMMAND, records.ODOMETRY}
+    assert len(data.truth) == 12
 
 
 @pytest.mark.parametrize('frame', ['', 'a_rather_long_frame_id_' * 20, 'imu_l\u00efnk'])
@@ -120,10 +101,21 @@ def _joint_state_bag(path, names, positions):
         T = bag.store.types
         for k in range(5):
             t = 50.0 + 0.01 * k
-            msg = T[bagio.MSG_JOINT_STATE](header=bag._header(t, ''), name=list(names),
+            msg = T[MSG_JOINT_STATE](header=bag._header(t, ''), name=list(names),
                                            position=np.array(positions, dtype=float) * k,
                                            velocity=np.array([], dtype=float), effort=np.array([1.0, 2.0]))
-            bag.write_message('/joint_states', bagio.MSG_JOINT_STATE, t, msg)
+            bag.write_message('/joint_states', MSG_JOINT_STATE, t, msg)
+
+
+def one_by_one(monkeypatch):
+    """The calls of the generic path (one message at a time) while a bag is read."""
+    calls, original = [], bag_reader._Read._one
+
+    def spy(self, *args):
+        calls.append(args)
+        return original(self, *args)
+    monkeypatch.setattr(bag_reader._Read, '_one', spy)
+    return calls
 
 
 @pytest.mark.parametrize('names, positions', [
@@ -132,34 +124,21 @@ def _joint_state_bag(path, names, positions):
     (('left_wheel_joint', 'right_wheel_joint'), (0.1, 0.2, 0.3)),                 # lengths disagree
     (('left_wheel_joint',), (0.1,)),                                              # a wheel missing
 ])
-def test_joint_states_other_than_the_contract_fall_back_and_decode_alike(tmp_path, names, positions):
+def test_joint_states_other_than_the_contract_fall_back_and_decode_alike(tmp_path, names, positions, monkeypatch):
     path = tmp_path / 'joints.bag'
     _joint_state_bag(path, names, positions)
-    calls = []
-    reader = BagReader(path)
-    original = bag_decode._chunk_items
-
-    def spy(buf, connections, kinds, generic, *rest):
-        return original(buf, connections, kinds, lambda *a: calls.append(a) or generic(*a), *rest)
-
-    bag_decode._chunk_items = spy
-    try:
-        list(reader)
-    finally:
-        bag_decode._chunk_items = original
+    calls = one_by_one(monkeypatch)
+    read_bag(path)
     assert len(calls) == 5                      # every message took the generic path
     assert_fast_equals_generic(path)
 
 
-def test_joint_states_in_the_contract_layout_take_the_batch_path(tmp_path):
+def test_joint_states_in_the_contract_layout_take_the_batch_path(tmp_path, monkeypatch):
     path = tmp_path / 'contract_joints.bag'
     _joint_state_bag(path, ('left_wheel_joint', 'right_wheel_joint'), (0.1, 0.2))
-    calls = []
-    with bag_decode.ArrayIndexReader(path) as bag:
-        conns = list(bag.connections)
-        items = list(bag_decode.read_items(path, bag, conns, {c.id: 'wheels' for c in conns},
-                                           lambda *a: calls.append(a) or []))
-    assert not calls and [i.reading.right for i in items] == pytest.approx([0.2 * k for k in range(5)])
+    calls = one_by_one(monkeypatch)
+    data = read_bag(path)
+    assert not calls and data.readings['right'].tolist() == pytest.approx([0.2 * k for k in range(5)])
 
 
 def test_a_cut_message_is_rejected_as_the_generic_path_rejects_it(tmp_path):
@@ -168,18 +147,18 @@ def test_a_cut_message_is_rejected_as_the_generic_path_rejects_it(tmp_path):
         for k in range(4):
             bag.imu(10.0 + k, imu(10.0 + k))
         raw = bytes(bag.store.serialize_ros1(
-            bag.store.deserialize_ros1(bytes(bag.store.serialize_ros1(_imu_msg(bag), bagio.MSG_IMU)),
-                                       bagio.MSG_IMU), bagio.MSG_IMU))
-        bag._writer.write(bag._conn('/imu/data', bagio.MSG_IMU), int(20e9), raw[:-8])   # 8 bytes short
-        bag._writer.write(bag._conn('/imu/data', bagio.MSG_IMU), int(21e9), raw + b'\0')  # 1 byte long
-    fast = assert_fast_equals_generic(path)
-    assert len(fast) == 4
+            bag.store.deserialize_ros1(bytes(bag.store.serialize_ros1(_imu_msg(bag), MSG_IMU)),
+                                       MSG_IMU), MSG_IMU))
+        bag._writer.write(bag._conn('/imu/data', MSG_IMU), int(20e9), raw[:-8])   # 8 bytes short
+        bag._writer.write(bag._conn('/imu/data', MSG_IMU), int(21e9), raw + b'\0')  # 1 byte long
+    data = assert_fast_equals_generic(path)
+    assert len(data.readings) == 4
 
 
 def _imu_msg(bag):
     T = bag.store.types
     V, Q = T['geometry_msgs/msg/Vector3'], T['geometry_msgs/msg/Quaternion']
-    return T[bagio.MSG_IMU](header=bag._header(20.0, 'imu_link'), orientation=Q(x=0.0, y=0.0, z=0.0, w=1.0),
+    return T[MSG_IMU](header=bag._header(20.0, 'imu_link'), orientation=Q(x=0.0, y=0.0, z=0.0, w=1.0),
                             orientation_covariance=np.zeros(9), angular_velocity=V(x=0.0, y=0.0, z=0.1),
                             angular_velocity_covariance=np.zeros(9), linear_acceleration=V(x=0.0, y=0.0, z=0.0),
                             linear_acceleration_covariance=np.zeros(9))
@@ -210,8 +189,8 @@ def test_lz4_bag_in_many_small_chunks_decodes_alike(tmp_path):
         for conn, t_ns, raw in bag.messages():
             writer.write(conns[conn.id], t_ns, raw)
     writer.close()
-    items = assert_fast_equals_generic(packed)
-    assert len(items) == len(assert_fast_equals_generic(plain))
+    data = assert_fast_equals_generic(packed)
+    assert data.readings.tobytes() == assert_fast_equals_generic(plain).readings.tobytes()
 
 
 def test_bag_time_ties_keep_the_connection_order(tmp_path):
@@ -222,15 +201,15 @@ def test_bag_time_ties_keep_the_connection_order(tmp_path):
             bag.wheels(t, WheelAngles(t, 0.01 * k, 0.01 * k))
             bag.imu(t, imu(t))
             bag.cmd_vel(t, BodyTwist(t, 0.1, 0.0))
-    items = assert_fast_equals_generic(path)
-    assert [i.kind for i in items[:3]] == ['wheels', 'imu', 'cmd_vel']
+    data = assert_fast_equals_generic(path)
+    assert data.readings['kind'][:3].tolist() == [records.WHEELS, records.IMU, records.COMMAND]
 
 
 def test_record_header_check_rejects_a_record_that_disagrees_with_the_index():
     record = (struct.pack('<I', 4) + b'op=\x02')
     buf = struct.pack('<I', len(record)) + record + struct.pack('<I', 0)
     with pytest.raises(ValueError):
-        bag_decode._record_data(buf, 0, 0)
+        bag_reader._record_data(buf, 0, 0)
 
 
 def test_a_damaged_record_ends_the_bag_after_the_messages_before_it(tmp_path):
@@ -246,17 +225,6 @@ def test_a_damaged_record_ends_the_bag_after_the_messages_before_it(tmp_path):
     assert data[at + 8:at + 11] == b'op='
     data[at + 11] = 5                         # the 13th record is no longer message data
     path.write_bytes(bytes(data))
-    items = []
-    with pytest.raises(bagio.BagError, match='breaks off'):
-        for item in BagReader(path):
-            items.append(item)
-    assert len(items) == 12
-    assert_columns_equal_items(path)
-
-
-def test_header_stamp_reads_the_stamp_of_any_message_with_a_header_and_nan_without_one():
-    header = struct.pack('<3I', 7, 1700000000, 250000000) + struct.pack('<I', 4) + b'odom'
-    assert bag_decode.header_stamp(header + b'\x00' * 40) == pytest.approx(1700000000.25, abs=1e-6)
-    assert bag_decode.header_stamp(header[:12]) == pytest.approx(1700000000.25, abs=1e-6)
-    assert math.isnan(bag_decode.header_stamp(header[:11]))
-    assert math.isnan(bag_decode.header_stamp(b''))
+    data = read_bag(path)
+    assert 'breaks off' in data.error
+    assert len(data.readings) == 12

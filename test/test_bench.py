@@ -7,20 +7,24 @@ import math
 import numpy as np
 import pytest
 
-from diffbot import bench
+from diffbot.bag import read_bag
+from diffbot.bench import bag as bench_bag
+from diffbot.bench import estimators
+from diffbot.bench.dense_ekf import DenseEkf
+from diffbot.bench.figures import QUICK, report
+from diffbot.cli import bench as bench_cli
+from diffbot.estimation import load_estimation_config, records
 from diffbot.estimation.ekf import VL, VR, Ekf
-from diffbot.estimation.ekf_dense import DenseEkf
-from diffbot.estimation.pipeline import load_estimation_config
 
 FIGURES = {
-    'EKF step': 4, 'Controller step': 2, 'Offline replay': 8, 'Closed-loop simulation': 1, 'compare': 3,
+    'EKF step': 4, 'Controller step': 2, 'Offline replay': 10, 'Closed-loop simulation': 1, 'compare': 3,
     'ROS nodes': 16, 'Latency': 6,
 }
 
 
 @pytest.fixture(scope='module')
 def quick(tmp_path_factory):
-    return bench.run_bench(bench.QUICK, tmp_path_factory.mktemp('bench'))
+    return bench_cli.run_bench(QUICK, tmp_path_factory.mktemp('bench'))
 
 
 def test_quick_bench_measures_every_figure(quick):
@@ -44,7 +48,7 @@ def test_quick_bench_measures_every_figure(quick):
 
 def test_report_has_a_row_per_figure_and_comparison(quick, tmp_path):
     figures, ratios, _ = quick
-    text = bench.report(figures, ratios, bench.QUICK, quick=True)
+    text = report(figures, ratios, QUICK, quick=True)
     for f in figures:
         assert f'| {f.name} |' in text
     for r in ratios:
@@ -53,10 +57,10 @@ def test_report_has_a_row_per_figure_and_comparison(quick, tmp_path):
 
 def test_cli_writes_the_report(tmp_path, monkeypatch):
     import argparse
-    from diffbot.cli import bench as bench_cli
     parser = argparse.ArgumentParser()
     bench_cli.add_parsers(parser.add_subparsers())
-    monkeypatch.setattr(bench, 'SECTIONS', (bench.bench_controllers,))
+    monkeypatch.setattr(bench_cli, 'SECTION_NAMES', ('controllers',))
+    monkeypatch.setattr(bench_cli, 'sections', lambda: (lambda size, folder: estimators.bench_controllers(size),))
     out = tmp_path / 'bench.md'
     args = parser.parse_args(['bench', '--quick', '--out', str(out)])
     assert args.func(args) == 0
@@ -65,13 +69,14 @@ def test_cli_writes_the_report(tmp_path, monkeypatch):
 
 def test_a_section_that_fails_is_reported_and_the_others_measured(tmp_path, monkeypatch, capsys):
     import argparse
-    from diffbot.cli import bench as bench_cli
 
-    def bench_ros_graph(size):
+    def bench_ros_graph(size, folder):
         raise RuntimeError('the controller did not start driving within 120 s (logs in /tmp/x)\nmore')
     parser = argparse.ArgumentParser()
     bench_cli.add_parsers(parser.add_subparsers())
-    monkeypatch.setattr(bench, 'SECTIONS', (bench_ros_graph, bench.bench_controllers))
+    monkeypatch.setattr(bench_cli, 'SECTION_NAMES', ('ros_graph', 'controllers'))
+    monkeypatch.setattr(bench_cli, 'sections', lambda: (bench_ros_graph,
+                                                        lambda size, folder: estimators.bench_controllers(size)))
     out = tmp_path / 'bench.md'
     args = parser.parse_args(['bench', '--quick', '--out', str(out)])
     assert args.func(args) == 1
@@ -84,7 +89,7 @@ def test_a_section_that_fails_is_reported_and_the_others_measured(tmp_path, monk
 
 def test_dense_reference_computes_what_the_ekf_computes():
     config = load_estimation_config().ekf
-    enc, gyro, cmds = bench._drive_measurements(300)
+    enc, gyro, cmds = estimators.drive_measurements(300)
     fast, dense = Ekf(config=config), DenseEkf(config=config)
     for e, g, c in zip(enc, gyro, cmds):
         for f in (fast, dense):
@@ -98,22 +103,21 @@ def test_dense_reference_computes_what_the_ekf_computes():
 
 
 def test_bench_bag_has_the_contract_rates(tmp_path):
-    from diffbot.bagio import BagReader
     path = tmp_path / 'b.bag'
-    n = bench.write_bench_bag(path, bench.BenchBagConfig(duration=2.0))
-    kinds = [item.kind for item in BagReader(path)]
+    n = bench_bag.write_bench_bag(path, bench_bag.BenchBagConfig(duration=2.0))
+    kinds = read_bag(path).readings['kind'].tolist()
     assert n == len(kinds) == 2 * (250 + 100 + 20)
-    assert (kinds.count('imu'), kinds.count('wheels'), kinds.count('cmd_vel')) == (500, 200, 40)
+    assert (kinds.count(records.IMU), kinds.count(records.WHEELS), kinds.count(records.COMMAND)) == (500, 200, 40)
 
 
 def test_filterpy_reference_tracks_like_the_ekf():
     config = load_estimation_config().ekf
-    enc, gyro, cmds = bench._drive_measurements(200)
+    enc, gyro, cmds = estimators.drive_measurements(200)
     ours, model = Ekf(config=config), Ekf(config=config)
     for f in (ours, model):                  # start at the measured speeds: nothing is gated
         f.x[VR], f.x[VL] = enc[0].z
     model.set_command(cmds[0])
-    fp = bench._FilterpyEkf(model)
+    fp = estimators.FilterpyEkf(model)
     for e, g, c in zip(enc, gyro, cmds):
         ours.set_command(c)
         model.set_command(c)

@@ -50,7 +50,7 @@ def test_editing_a_module_no_compiled_code_comes_from_keeps_the_caches(tmp_path)
     src = copy_package(tmp_path)
     import_diffbot(src)
     cached = cached_file(src)
-    edit(src / 'diffbot' / 'bench.py')
+    edit(src / 'diffbot' / 'plotting.py')
     import_diffbot(src)
     assert cached.exists()
 

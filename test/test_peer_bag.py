@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from diffbot.bagio import Topics
+from diffbot.bag import Topics
 from diffbot.cli.replay import _parse_mount
 from diffbot.estimation import load_estimation_config
-from diffbot.estimation.imu_mount import ImuMount
+from diffbot.estimation.mount import ImuMount
 from diffbot.replay import run_replay
 
 PEER_BAG = Path(__file__).resolve().parents[2] / 'shared' / 'peer-bags' / 'husky_parking_lot.bag'

@@ -12,8 +12,9 @@ import sys
 import pytest
 import yaml
 
-from diffbot.bagio import BagReader
+from diffbot.bag import read_bag
 from diffbot.config import CONFIG_DIR, load_yaml
+from diffbot.estimation.records import COMMAND
 from diffbot.replay import run_replay
 from diffbot.sim.scenario import load_scenario
 from rosgraph_helpers import REPO, ros_environment
@@ -77,8 +78,11 @@ def test_recorded_cmd_vel_follows_the_scenarios_command_script(recorded):
                 current = twist
         return current
 
-    commands = [(item.bag_time - CLOCK_START, (item.reading.v, item.reading.omega))
-                for item in BagReader(recorded) if item.kind == 'cmd_vel']
+    data = read_bag(recorded)
+    is_command = data.readings['kind'] == COMMAND
+    commands = [(t - CLOCK_START, (v, omega)) for t, v, omega in zip(
+        data.bag_time[is_command].tolist(), data.readings['v'][is_command].tolist(),
+        data.readings['omega'][is_command].tolist())]
     assert commands
     for t, twist in commands:
         window = [t - COMMAND_LATENCY + k * 0.01

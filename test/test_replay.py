@@ -11,7 +11,7 @@ import pytest
 
 from diffbot.bag import BagWriter
 from diffbot.estimation import load_estimation_config
-from diffbot.replay import ESTIMATES_HEADER, RECORDER_LAG, TopicInterleave, run_replay
+from diffbot.replay import ESTIMATES_HEADER, RECORDER_LAG, run_replay
 from synthetic import TOUR, commands, drive, gyro_samples, wheel_angles, write_bag
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -219,24 +219,3 @@ def test_readings_later_than_the_recorder_lag_are_dropped_and_counted(tour_readi
     expected = (3.0 - RECORDER_LAG) * IMU_RATE     # to within an encoder period (2.5 IMU readings)
     for name in ('ekf', 'dead_reckoning'):
         assert abs(result.metrics[name]['rejected']['order/out_of_order'] - expected) <= 3
-
-
-def test_interleave_goes_by_stamp_across_topics_and_a_command_after_the_readings_before_it():
-    order = TopicInterleave()
-    order.expect(['wheels', 'imu'])
-    out = order.push('wheels', 1.00, 'w1.00') + order.push('wheels', 1.01, 'w1.01')
-    out += order.keep_place('cmd_vel', 'cmd', 1.01)
-    for stamp in (0.996, 1.004, 1.012):
-        out += order.push('imu', stamp, f'i{stamp}')
-    out += order.flush()
-    assert [item for _, item, _ in out] == ['i0.996', 'w1.00', 'i1.004', 'w1.01', 'cmd', 'i1.012']
-    assert out[4] == ('cmd_vel', 'cmd', 1.01)
-
-
-def test_interleave_waits_for_a_silent_topic_at_most_the_recorder_lag():
-    order = TopicInterleave(lag=0.5)
-    assert order.push('imu', 1.0, 'i1.0') == [('imu', 'i1.0', None)]   # the only topic yet
-    assert order.push('wheels', 1.2, 'w1.2') == []               # the imu may send older ones
-    assert order.push('wheels', 1.6, 'w1.6') == []               # w1.2: 0.4 s before the newest
-    assert order.push('wheels', 1.75, 'w1.75') == [('wheels', 'w1.2', None)]       # 0.55 s: goes
-    assert order.flush() == [('wheels', 'w1.6', None), ('wheels', 'w1.75', None)]

@@ -9,11 +9,9 @@ from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, JointState
 
-from diffbot import bag_decode
-from diffbot.estimation.compiled_pipeline import imu_row
 from diffbot.ros import convert
 from diffbot.trajectory import Trajectory, TrackingError
-from diffbot.types import BodyTwist, Estimate, GroundTruth, ImuRates, ImuSample, Pose2D, WheelAngles
+from diffbot.types import BodyTwist, Estimate, GroundTruth, ImuSample, Pose2D, WheelAngles
 
 
 def joint_state(names, positions, stamp=12.5):
@@ -220,99 +218,6 @@ def same_sample(a: ImuSample, b: ImuSample) -> None:
             np.testing.assert_array_equal(x, y)
 
 
-@pytest.mark.parametrize('msg', list(imu_messages()))
-def test_imu_from_bytes_equals_the_message_path(msg):
-    raw = serialised(msg)
-    assert bag_decode.imu_fields(raw) is not None          # the fixed layout, not genpy
-    imu = convert.imu_from_bytes(raw, Imu._md5sum)
-    same_sample(imu.sample, convert.imu_sample_from_msg(Imu().deserialize(raw)))
-    assert imu.frame_id == msg.header.frame_id
-    w, a, o = msg.angular_velocity, msg.linear_acceleration, msg.orientation
-    np.testing.assert_array_equal(imu.values, (w.x, w.y, w.z, a.x, a.y, a.z, o.x, o.y, o.z, o.w))
-
-
-def rates_of(sample):
-    """The ImuRates that carries what ``sample`` says of its angular velocity (NaN for none)."""
-    row = imu_row(sample)
-    return ImuRates(row[0], row[1:4], row[4:])
-
-
-@pytest.mark.parametrize('msg', list(imu_messages()))
-def test_imu_rates_from_bytes_are_the_samples_rates(msg):
-    raw = serialised(msg)
-    for data in (raw, _frame_not_utf8(raw)):                # the fixed layout, then genpy
-        rates = convert.imu_from_bytes(data, Imu._md5sum, rates_only=True)
-        full = convert.imu_from_bytes(data, Imu._md5sum)
-        assert isinstance(rates.sample, ImuRates)
-        expected = rates_of(full.sample)
-        assert rates.sample.stamp == expected.stamp
-        np.testing.assert_array_equal(rates.sample.rate, expected.rate)
-        np.testing.assert_array_equal(rates.sample.cov, expected.cov)
-        np.testing.assert_array_equal(rates.values, full.values)
-        assert rates.frame_id == full.frame_id
-
-
-def _frame_not_utf8(raw: bytes) -> bytes:
-    raw = bytearray(raw)
-    raw[16] = 0xff                                  # first byte of frame_id
-    assert bag_decode.imu_fields(bytes(raw)) is None
-    return bytes(raw)
-
-
-def test_imu_from_bytes_rejects_absent_rates_another_type_and_cut_off_bytes():
-    msg = next(imu_messages())
-    msg.angular_velocity_covariance = [-1.0] + [0.0] * 8
-    for rates_only in (False, True):
-        for raw in (serialised(msg), _frame_not_utf8(serialised(msg))):
-            with pytest.raises(convert.RejectedMessage) as info:
-                convert.imu_from_bytes(raw, Imu._md5sum, rates_only)
-            assert info.value.reason == 'no_angular_velocity'
-    with pytest.raises(convert.RejectedMessage) as info:
-        convert.imu_from_bytes(serialised(msg), Twist._md5sum)
-    assert info.value.reason == 'wrong_type'
-    for raw in (serialised(msg)[:-8], b'', b'\x00' * 20):
-        with pytest.raises(convert.RejectedMessage) as info:
-            convert.imu_from_bytes(raw, Imu._md5sum)
-        assert info.value.reason == 'malformed'
-
-
-def test_imu_from_bytes_with_a_frame_that_is_not_utf8_takes_genpy_and_agrees():
-    raw = _frame_not_utf8(serialised(next(imu_messages())))
-    imu = convert.imu_from_bytes(raw, Imu._md5sum)
-    same_sample(imu.sample, convert.imu_sample_from_msg(Imu().deserialize(raw)))
-
-
-@pytest.mark.parametrize('names, positions, velocities', [
-    (['left_wheel_joint', 'right_wheel_joint'], [1.25, -2.5], [0.5, 0.25]),      # the contract
-    (['left_wheel_joint', 'right_wheel_joint'], [1.25, -2.5], []),
-    (['right_wheel_joint', 'left_wheel_joint'], [1.25, -2.5], []),               # other order
-    (['caster', 'right_wheel_joint', 'left_wheel_joint'], [9.0, 2.0, 1.0], [0.0, 0.0, 0.0]),
-])
-def test_wheel_angles_from_bytes_equal_the_message_path(names, positions, velocities):
-    msg = joint_state(names, positions, stamp=1700000000.987654321)
-    msg.velocity = velocities
-    raw = serialised(msg)
-    contract = names == ['left_wheel_joint', 'right_wheel_joint']
-    assert (bag_decode.joint_state_wheels(raw) is not None) == contract
-    assert convert.wheel_angles_from_bytes(raw, JointState._md5sum) == \
-        convert.wheel_angles_from_joint_state(JointState().deserialize(raw))
-
-
-def test_wheel_angles_from_bytes_reject_as_the_message_path_and_cut_off_bytes():
-    for names, positions, reason in ((['left_wheel_joint', 'rear'], [1.0, 2.0], 'missing_joint'),
-                                     (['left_wheel_joint', 'right_wheel_joint'], [1.0], 'length_mismatch')):
-        with pytest.raises(convert.RejectedMessage) as info:
-            convert.wheel_angles_from_bytes(serialised(joint_state(names, positions)), JointState._md5sum)
-        assert info.value.reason == reason
-    raw = serialised(joint_state(['left_wheel_joint', 'right_wheel_joint'], [1.0, 2.0]))
-    with pytest.raises(convert.RejectedMessage) as info:
-        convert.wheel_angles_from_bytes(raw, Imu._md5sum)
-    assert info.value.reason == 'wrong_type'
-    with pytest.raises(convert.RejectedMessage) as info:
-        convert.wheel_angles_from_bytes(raw[:30], JointState._md5sum)
-    assert info.value.reason == 'malformed'
-
-
 def same_estimate(a: Estimate, b: Estimate) -> None:
     assert (a.stamp, a.x, a.y, a.theta, a.v, a.omega, a.source) == \
         (b.stamp, b.x, b.y, b.theta, b.v, b.omega, b.source)
@@ -329,37 +234,6 @@ def odometry_messages():
     msg.header.stamp = rospy.Time(1700000000, 987654321)
     msg.twist.covariance = [float('nan')] + list(msg.twist.covariance[1:])
     yield msg
-
-
-@pytest.mark.parametrize('msg', list(odometry_messages()))
-def test_estimate_from_odometry_bytes_equals_the_message_path(msg):
-    raw = serialised(msg)
-    assert bag_decode.odometry_fields(raw) is not None      # the fixed layout, not genpy
-    same_estimate(convert.estimate_from_odometry_bytes(raw, Odometry._md5sum),
-                  convert.estimate_from_odometry(Odometry().deserialize(raw)))
-    same_estimate(convert.estimate_from_odometry_bytes(raw, Odometry._md5sum, 'ekf'),
-                  convert.estimate_from_odometry(Odometry().deserialize(raw), 'ekf'))
-
-
-def test_estimate_from_odometry_bytes_rejects_as_the_message_path_and_cut_off_bytes():
-    msg = next(odometry_messages())
-    msg.twist.twist.angular.z = float('inf')
-    for reason, raw, md5 in (('non_finite', serialised(msg), Odometry._md5sum),
-                             ('wrong_type', serialised(msg), Imu._md5sum),
-                             ('malformed', serialised(msg)[:-8], Odometry._md5sum),
-                             ('malformed', b'\x00' * 20, Odometry._md5sum)):
-        with pytest.raises(convert.RejectedMessage) as info:
-            convert.estimate_from_odometry_bytes(raw, md5)
-        assert info.value.reason == reason
-
-
-def test_estimate_from_odometry_bytes_with_a_child_frame_that_is_not_utf8_takes_genpy_and_agrees():
-    msg = next(odometry_messages())
-    raw = bytearray(serialised(msg))
-    raw[16 + len(msg.header.frame_id) + 4] = 0xff          # first byte of child_frame_id
-    assert bag_decode.odometry_fields(bytes(raw)) is None
-    same_estimate(convert.estimate_from_odometry_bytes(bytes(raw), Odometry._md5sum, 'ekf'),
-                  convert.estimate_from_odometry(Odometry().deserialize(bytes(raw)), 'ekf'))
 
 
 def test_odometry_filled_into_a_used_message_is_the_fresh_one():

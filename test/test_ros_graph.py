@@ -68,17 +68,6 @@ def test_lqr_on_the_ekf_completes_the_paper_trajectory(ekf_lqr):
     assert run.end_reason == 'goal_reached'
     assert metrics.goal_distance <= 0.05
     assert metrics.rms_cross_track < 0.02
-    assert pipelines(bag.parent / 'launch.log') == {'ekf': 'compiled', 'dead_reckoning': 'compiled'}
-
-
-def pipelines(launch_log) -> dict:
-    """Which pipeline each estimator node said at start it runs: 'compiled' or 'classes'."""
-    said = {}
-    for line in launch_log.read_text(errors='replace').splitlines():
-        match = re.search(r'\]: (\w+) estimator publishing', line)
-        if match:
-            said[match.group(1)] = 'compiled' if '(the compiled pipeline)' in line else 'classes'
-    return said
 
 
 def node_summary(launch_log, estimator):
@@ -142,13 +131,11 @@ def test_lqr_on_dead_reckoning_is_off_by_no_more_than_the_tyre_scrub_drift(tmp_p
     assert metrics.rms_cross_track <= np.sqrt(np.mean(drift ** 2)) + 0.02
 
 
-def test_pid_on_the_ekf_completes_the_paper_trajectory_with_the_estimators_classes(tmp_path):
-    """compiled:=false: both estimator nodes feed their readings through the classes."""
-    _, run, metrics = run_sim(tmp_path, controller='pid', compiled=False)
+def test_pid_on_the_ekf_completes_the_paper_trajectory(tmp_path):
+    _, run, metrics = run_sim(tmp_path, controller='pid')
     assert run.end_reason == 'goal_reached'
     assert metrics.goal_distance <= 0.05
     assert metrics.rms_cross_track < 0.03
-    assert pipelines(tmp_path / 'launch.log') == {'ekf': 'classes', 'dead_reckoning': 'classes'}
 
 
 def test_the_ekf_broadcasts_odom_to_base_link_with_its_pose_while_tf_has_a_listener(tmp_path):

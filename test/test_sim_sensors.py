@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from diffbot.estimation.imu_mount import ImuMount
+from diffbot.estimation.mount import ImuMount
 from diffbot.kinematics import RobotGeometry
 from diffbot.sim import Simulator, load_sim_config
 from diffbot.sim.sensors import mount_matrix, mount_quaternion
@@ -202,7 +202,7 @@ def test_orientation_is_absent_unless_enabled():
 
 @pytest.mark.parametrize('yaw, pitch, roll', [(0.3, -0.2, 0.1), (0.0, 0.0, math.pi), (2.0, 0.4, -1.0)])
 def test_mount_matrix_and_quaternion_agree_with_the_estimators_mount(yaw, pitch, roll):
-    from diffbot.estimation.imu_mount import MountConfig
+    from diffbot.estimation.config import MountConfig
     reference = ImuMount(MountConfig(yaw, pitch, roll))
     assert np.allclose(np.array(mount_matrix(yaw, pitch, roll)), reference.rotation.as_matrix())
     q = np.array(mount_quaternion(yaw, pitch, roll))

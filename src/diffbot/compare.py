@@ -92,12 +92,12 @@ def run_suite(config: CompareConfig, workers: int | None = None, progress=None) 
     the pool starts, so forked workers (Linux) begin with it: the closed loop's modules, the
     scenarios, their trajectories, the configurations and the numba kernels.
     """
-    from diffbot.estimation import ekf_math
+    from diffbot.estimation.pipeline import compile_all
     from diffbot.sim import plant
     jobs = suite_jobs(config)
     _configs()
     plant.compile_all()
-    ekf_math.compile_all()
+    compile_all()
     workers = workers or os.cpu_count() or 1
     by_seed: dict = {}
     with ProcessPoolExecutor(max_workers=workers) as pool:

@@ -6,7 +6,7 @@ seconds on whatever clock produced the data (the bag's, the simulator's, ROS tim
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import NamedTuple, Optional
+from typing import Optional
 
 import numpy as np
 
@@ -69,23 +69,6 @@ class ImuSample:
     orientation: Optional[np.ndarray] = None
     orientation_cov: Optional[np.ndarray] = None
     linear_acceleration: Optional[np.ndarray] = None
-
-
-class ImuRates(NamedTuple):
-    """One IMU message's angular velocity alone, in the IMU's own frame (REP-145), for a consumer
-    that reads nothing else of it (the compiled pipeline: an ImuSample's arrays cost more to
-    make than that pipeline's step).
-
-    stamp: s. rate: (wx, wy, wz), rad/s. cov: its covariance's 9 entries, row-major, (rad/s)^2;
-    all NaN when the sensor gave none (as ImuSample's None).
-    """
-    stamp: float
-    rate: tuple
-    cov: tuple
-
-
-#: ImuRates.cov of a sensor that gave no covariance.
-NO_RATE_COVARIANCE = (float('nan'),) * 9
 
 
 @dataclass(frozen=True)

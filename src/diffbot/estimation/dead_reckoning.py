@@ -8,7 +8,6 @@ the pose (x, y, theta) in odom and its covariance; ``s`` is a records.SETTINGS r
 """
 from __future__ import annotations
 
-import math
 
 import numpy as np
 

@@ -63,6 +63,11 @@ class _Filter:
     def resets(self) -> int:
         return int(self.state[0]['resets'])
 
+    @property
+    def updates(self) -> int:
+        """Measurements fused."""
+        return int(self.state[0]['updates'])
+
     def set_command(self, cmd: BodyTwist) -> None:
         """A body velocity command (cmd_vel) as the input u = (v_r, v_l) of paper eq 7."""
         step.set_command(self.settings, self.state, cmd.v, cmd.omega)

@@ -24,10 +24,11 @@ array of ``CAPACITY`` rows beside it (``Ordering`` makes both).
 from __future__ import annotations
 
 import math
+from typing import Optional
 
 import numpy as np
 
-from diffbot.estimation.kalman import copy_matrix, copy_vector
+from diffbot.estimation.kalman import copy_vector
 from diffbot.estimation.records import COMMAND, READING, SENSOR_KINDS
 from diffbot.jit import njit
 
@@ -80,13 +81,33 @@ class Ordering:
     def __len__(self) -> int:
         return int(self.order[0]['held'])
 
+    def push(self, reading: np.ndarray) -> Optional[np.ndarray]:
+        """Take one reading (a READING array of one; ``push``); when the order is full, the
+        oldest reading it held, released early to make room (an array of one), else None."""
+        early = self.release(any_held=True) if full(self.order[0]) else None
+        push(self.order[0], self.held, reading[0])
+        return early
+
+    def release(self, any_held: bool = False) -> Optional[np.ndarray]:
+        """The next reading in stamp order (an array of one), if it may go (``release``; with
+        ``any_held``, whatever the streams: ``release_any``); None otherwise."""
+        out = np.zeros(1, READING)
+        go = release_any if any_held else release
+        return out if go(self.order[0], self.held, out[0]) else None
+
+
+@njit
+def full(o):
+    """Whether the order holds CAPACITY readings: the oldest must be released before the next
+    reading is pushed."""
+    return o.held >= CAPACITY
+
 
 @njit
 def push(o, held, r):
-    """Take reading r (not a mount): hold it, or drop it (counted) when it is older than what was
-    released already. A command is held at its arrival stamp, not waited for."""
-    if o.held == held.size:                        # full: the oldest goes first
-        _remove(o, held, _oldest(o))
+    """Take reading r (not a mount; the order not ``full``): hold it, or drop it (counted) when
+    it is older than what was released already. A command is held at its arrival stamp, not
+    waited for."""
     stamp = r.stamp
     if r.kind == COMMAND:
         _insert(o, held, r, max(stamp, o.released), _COMMAND_RANK)

@@ -82,12 +82,16 @@ def take(s, st, source, stamp, z, supported, v_r, v_l):
     else:
         st.rejected[source, UNSUPPORTED] += 1
         return False
-    x, P = st.x[:5], st.P[:5, :5]
+    x, P = st.x[:5], np.ascontiguousarray(st.P[:5, :5])     # the paper's matrix products want it whole
+    stepped = False
     while stamp >= st.t + s.paper_period:
         paper_step(x, P, st.command, st.encoders[:2] if st.has_encoders else st.encoders[:0],
                    np.array([st.gyro]) if st.has_gyro else np.zeros(0), s.paper_period, s.paper_l,
                    s.paper_process_noise, s.paper_encoder_variance, s.paper_gyro_variance, s.paper_gyro_gain)
         st.t += s.paper_period
+        stepped = True
+    if stepped:
+        copy_matrix(st.P[:5, :5], P)
     return True
 
 

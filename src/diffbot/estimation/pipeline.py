@@ -8,7 +8,6 @@ all run it. ``wheels``, ``imu``, ``odometry`` and ``command`` take one core read
 """
 from __future__ import annotations
 
-import math
 from collections import Counter
 from dataclasses import dataclass, field
 from typing import Optional
@@ -17,9 +16,11 @@ import numpy as np
 
 from diffbot.estimation import records, step
 from diffbot.estimation.config import EstimationConfig, load_estimation_config, load_geometry
+from diffbot.estimation.ekf import Ekf
+from diffbot.estimation.measurement import Measurement
 from diffbot.estimation.mount import ImuMount
 from diffbot.estimation.ordering import Ordering
-from diffbot.estimation.records import COMMAND, ESTIMATE, ESTIMATORS, KINDS, MOUNT, ODOMETRY, READING
+from diffbot.estimation.records import COMMAND, ESTIMATE, KINDS, ODOMETRY
 from diffbot.estimation.settings import initial_state, settings
 from diffbot.kinematics import RobotGeometry
 from diffbot.types import BodyTwist, Estimate, ImuSample, Pose2D, WheelAngles
@@ -178,3 +179,22 @@ def make_pipeline(name: str, geometry: Optional[RobotGeometry] = None, config: O
 
 
 
+
+
+def compile_all() -> None:
+    """Compile (or load from numba's cache) the compiled code pipelines run: readings of every
+    kind fed in order and in stamp order, and a filter fed measurements (diffbot.estimation.ekf)."""
+    values = [WheelAngles(1.0, 0.0, 0.0), ImuSample(1.001, np.zeros(3), np.eye(3), np.array([0.0, 0.0, 0.0, 1.0]),
+                                                    np.eye(3)),
+              BodyTwist(1.002, 0.1, 0.0, np.eye(2)), BodyTwist(1.003, 0.1, 0.0), WheelAngles(1.01, 0.001, 0.001)]
+    readings = records.readings_of(values, [None, None, ODOMETRY, COMMAND, None])
+    for ordered in (False, True):
+        pipeline = Pipeline('ekf', ordered=ordered)
+        pipeline.feed(readings)
+        pipeline.flush()
+    filt = Ekf()
+    filt.set_command(BodyTwist(1.0, 0.1, 0.0))
+    filt.predict(1.0)
+    filt.update(Measurement(1.0, 'gyro', ('yaw_rate',), [0.0], [[1e-4]]))
+    filt.transition(filt.x, 0.01)
+    filt.estimate()

@@ -144,6 +144,7 @@ STATE = np.dtype([
     ('still', np.int64),                 # encoder readings in a row without a count
     # the EKF
     ('yaw_initialised', np.bool_),
+    ('updates', np.int64),               # measurements fused
     ('resets', np.int64),                # estimator resets (clock jumps back)
     # dead reckoning: the last motion's twist, and the previous odometry twist
     ('v', np.float64), ('omega', np.float64), ('twist_cov', np.float64, (2, 2)),
@@ -162,13 +163,14 @@ def _blank() -> np.ndarray:
     return blank
 
 
-_BLANK = _blank()
+#: An empty READING: every field NaN but the kind (0).
+BLANK_READING = _blank()
 
 
 def readings(n: int) -> np.ndarray:
-    """n empty READINGs: every field NaN but the kind (0)."""
+    """n empty READINGs (BLANK_READING)."""
     out = np.empty(n, READING)
-    out[...] = _BLANK
+    out[...] = BLANK_READING
     return out
 
 

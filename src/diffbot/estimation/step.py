@@ -60,6 +60,9 @@ def feed_ordered(settings, state, order, held, readings, start, out, scratch):
         r = readings[i]
         if r.kind == MOUNT:
             return n_out, i
+        if ordering.full(o):                           # the oldest goes early, to make room
+            ordering.release_any(o, held, scratch[0])
+            n_out = step(s, st, scratch[0], out, n_out)
         ordering.push(o, held, r)
         while ordering.release(o, held, scratch[0]):
             n_out = step(s, st, scratch[0], out, n_out)
@@ -260,6 +263,7 @@ def fuse(s, st, source, stamp, z, R, H, angular):
         st.yaw_initialised = True
     outcome = kalman.update(x, P, H, z, R, angular, s.gate_sigma)
     if outcome == kalman.FUSED:
+        st.updates += 1
         return True
     if outcome == kalman.SINGULAR:
         st.rejected[source, SINGULAR] += 1

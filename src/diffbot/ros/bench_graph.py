@@ -59,7 +59,7 @@ from typing import Iterator
 import numpy as np
 import yaml
 
-from diffbot.bench import Figure, Ratio
+from diffbot.bench.figures import Figure, Ratio
 from diffbot.ros.launcher import Process, Roscore, RosLaunch, free_port
 from diffbot.trajectory import TRAJECTORY_DIR, load_trajectory
 

@@ -14,7 +14,7 @@ Configuration: /diffbot/control (ControlConfig: rate, limits, goal), /diffbot/tr
 /diffbot/ros (topics, frames, ``controller`` section), /diffbot/diagnostics (the pose input's
 thresholds, the clock stall time).
 Subscribes: the pose topic (nav_msgs/Odometry in odom; taken as bytes, rospy.AnyMsg, and decoded by
-convert.estimate_from_odometry_bytes: a publisher of another type is rejected and counted).
+diffbot.ros.wire.estimate: a publisher of another type is rejected and counted).
 Publishes, every control period (ROS time, so /clock under use_sim_time):
   cmd_vel          geometry_msgs/Twist, the body velocity command (zero while holding, and
                    after the end)
@@ -75,7 +75,7 @@ from std_msgs.msg import String
 from diffbot.control import CONTROLLERS, ControlConfig, make_controller
 from diffbot.diagnostics import ClockMonitor, Health, Level, SensorMonitor
 from diffbot.kinematics import RobotGeometry
-from diffbot.ros import convert, frames, params
+from diffbot.ros import convert, frames, params, wire
 from diffbot.ros.diagnostics import DiagnosticsPublisher, MasterMonitor, ReachableWatchdog, load_config
 from diffbot.ros.runner import run_node
 from diffbot.ros.trajectory_node import load_trajectory
@@ -160,7 +160,7 @@ class ControllerNode:
     def on_pose(self, msg: rospy.AnyMsg) -> None:
         now = rospy.get_time()
         try:
-            est = convert.estimate_from_odometry_bytes(msg._buff, msg._connection_header.get('md5sum', ''))
+            est = wire.estimate(msg._buff, msg._connection_header.get('md5sum', ''))
         except convert.RejectedMessage as exc:
             self.rejected += 1
             self.pose_monitor.rejected(exc.reason, now)

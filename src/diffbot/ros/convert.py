@@ -15,14 +15,12 @@ Frames and conventions (REP-103, REP-105, REP-145):
 A message that cannot be turned into a core value raises ``RejectedMessage`` with a short
 ``reason`` (the key nodes count rejections under) and a sentence for the log.
 
-The estimators take the sensors' messages as serialised bytes (``imu_from_bytes``,
-``wheel_angles_from_bytes``: subscribed as rospy.AnyMsg), decoded in the contract's fixed
-layout (diffbot.bag_decode) and by genpy otherwise, with the same result as the message paths.
+The estimators take the sensors' messages as serialised bytes, decoded by diffbot.ros.wire.
 """
 from __future__ import annotations
 
 import math
-from typing import NamedTuple, Optional, Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 import rospy
@@ -30,11 +28,9 @@ from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, TransformS
 from nav_msgs.msg import Odometry, Path
 from sensor_msgs.msg import Imu, JointState
 
-from diffbot import bag_decode
-from diffbot.bagio import yaw_from_quaternion
+from diffbot.kinematics import yaw_from_quaternion
 from diffbot.trajectory import ReferencePoint, ReferenceSamples, TrackingError
-from diffbot.types import (NO_RATE_COVARIANCE, BodyTwist, Estimate, GroundTruth, ImuRates, ImuSample, Pose2D,
-                           WheelAngles)
+from diffbot.types import BodyTwist, Estimate, GroundTruth, ImuSample, Pose2D, WheelAngles
 
 LEFT_WHEEL_JOINT = 'left_wheel_joint'
 RIGHT_WHEEL_JOINT = 'right_wheel_joint'
@@ -99,28 +95,6 @@ def wheel_angles_from_joint_state(msg: JointState) -> WheelAngles:
                        float(msg.position[i_right]))
 
 
-def wheel_angles_from_bytes(raw: bytes, md5sum: str) -> WheelAngles:
-    """A serialised sensor_msgs/JointState (``md5sum``: its connection's) -> WheelAngles, as
-    wheel_angles_from_joint_state. Rejected as there, and 'wrong_type' / 'malformed'."""
-    _check_type(JointState, md5sum)
-    angles = bag_decode.joint_state_wheels(raw)
-    return angles if angles is not None else wheel_angles_from_joint_state(_deserialize(JointState, raw))
-
-
-def _check_type(data_class, md5sum: str) -> None:
-    if md5sum != data_class._md5sum:
-        raise RejectedMessage('wrong_type', f'a publisher sends another type than {data_class._type} '
-                                            f'(md5sum {md5sum})')
-
-
-def _deserialize(data_class, raw: bytes):
-    try:
-        return data_class().deserialize(raw)
-    except Exception as exc:            # genpy raises struct.error, DeserializationError, ...
-        raise RejectedMessage('malformed', f'{data_class._type} of {len(raw)} bytes cannot be '
-                                           f'read ({type(exc).__name__}: {exc})') from None
-
-
 def joint_state_from_wheels(angles: WheelAngles,
                             velocities: Optional[tuple[float, float]] = None) -> JointState:
     """WheelAngles (rad) and optional wheel rates (left, right; rad/s) -> sensor_msgs/JointState."""
@@ -163,12 +137,6 @@ def _check_rate(rate_cov: Sequence[float]) -> None:
                                                      'as absent (covariance[0] = -1)')
 
 
-def _imu_rates(stamp: float, rate: Sequence[float], rate_cov: Sequence[float]) -> ImuRates:
-    """The angular velocity fields of one sensor_msgs/Imu -> ImuRates (rejected as _imu_sample)."""
-    _check_rate(rate_cov)
-    return ImuRates(stamp, tuple(rate), tuple(rate_cov) if any(rate_cov) else NO_RATE_COVARIANCE)   # as _cov3_from_msg
-
-
 def _imu_sample(stamp: float, orientation: Sequence[float], orientation_cov: Sequence[float],
                 rate: Sequence[float], rate_cov: Sequence[float], acceleration: Sequence[float],
                 acceleration_cov: Sequence[float]) -> ImuSample:
@@ -182,35 +150,6 @@ def _imu_sample(stamp: float, orientation: Sequence[float], orientation_cov: Seq
         orientation=np.array(orientation, dtype=float) if has_orientation else None,
         orientation_cov=_cov3_from_msg(orientation_cov) if has_orientation else None,
         linear_acceleration=np.array(acceleration, dtype=float) if acceleration_cov[0] != -1.0 else None)
-
-
-class ImuMessage(NamedTuple):
-    """What an estimator takes from one sensor_msgs/Imu: the sample (an ImuSample, or the
-    ImuRates alone), the message's frame, and the numbers a stuck sensor repeats (rates,
-    accelerations, orientation x y z w)."""
-    sample: ImuSample | ImuRates
-    frame_id: str
-    values: tuple
-
-
-def imu_from_bytes(raw: bytes, md5sum: str, rates_only: bool = False) -> ImuMessage:
-    """A serialised sensor_msgs/Imu (``md5sum``: its connection's) -> ImuMessage, the sample as
-    imu_sample_from_msg makes it, or with ``rates_only`` an ImuRates. Rejected as there, and
-    'wrong_type' / 'malformed'."""
-    _check_type(Imu, md5sum)
-    fields = bag_decode.imu_fields(raw)
-    if fields is None:
-        msg = _deserialize(Imu, raw)
-        w, a, o = msg.angular_velocity, msg.linear_acceleration, msg.orientation
-        sample = (_imu_rates(stamp_to_sec(msg.header.stamp), (w.x, w.y, w.z), msg.angular_velocity_covariance)
-                  if rates_only else imu_sample_from_msg(msg))
-        return ImuMessage(sample, msg.header.frame_id, (w.x, w.y, w.z, a.x, a.y, a.z, o.x, o.y, o.z, o.w))
-    stamp, frame_id, f = fields
-    if rates_only:
-        sample = _imu_rates(stamp, f[13:16], f[16:25])
-    else:
-        sample = _imu_sample(stamp, f[0:4], f[4:13], f[13:16], f[16:25], f[25:28], f[28:37])
-    return ImuMessage(sample, frame_id, f[13:16] + f[25:28] + f[0:4])
 
 
 def imu_msg_from_sample(sample: ImuSample, frame_id: str = 'imu_link') -> Imu:
@@ -328,24 +267,12 @@ def estimate_from_odometry(msg: Odometry, source: str = '') -> Estimate:
     Rejected (reason): 'non_finite' when the pose or twist holds NaN or inf.
     """
     p, q, t = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
-    return _planar_estimate(stamp_to_sec(msg.header.stamp), (p.x, p.y, q.x, q.y, q.z, q.w),
+    return planar_estimate(stamp_to_sec(msg.header.stamp), (p.x, p.y, q.x, q.y, q.z, q.w),
                             (t.linear.x, t.angular.z), msg.pose.covariance, msg.twist.covariance,
                             source or msg.child_frame_id)
 
 
-def estimate_from_odometry_bytes(raw: bytes, md5sum: str, source: str = '') -> Estimate:
-    """A serialised nav_msgs/Odometry (``md5sum``: its connection's) -> Estimate, as
-    estimate_from_odometry. Rejected as there, and 'wrong_type' / 'malformed'."""
-    _check_type(Odometry, md5sum)
-    fields = bag_decode.odometry_fields(raw)
-    if fields is None:
-        return estimate_from_odometry(_deserialize(Odometry, raw), source)
-    stamp, _, child_frame_id, f = fields
-    return _planar_estimate(stamp, f[0:2] + f[3:7], (f[43], f[48]), f[7:43], f[49:85],
-                            source or child_frame_id)
-
-
-def _planar_estimate(stamp: float, pose: Sequence[float], twist: Sequence[float],
+def planar_estimate(stamp: float, pose: Sequence[float], twist: Sequence[float],
                      pose_cov6: Sequence[float], twist_cov6: Sequence[float], source: str) -> Estimate:
     """The planar Estimate of one Odometry's fields. pose: x, y, and the quaternion x, y, z, w;
     twist: v, omega; the covariances: the message's row-major 6x6 ones."""

@@ -10,37 +10,29 @@ broadcast odom -> base_link; exactly one estimator of a graph does). For another
 ``~use_joint_states`` (bool, default true), ``~imu_orientation`` (bool: fuse the IMU's absolute
 yaw), ``~imu_mount`` ('' the configured mount, 'tf' base_link -> the IMU messages' frame from
 /tf_static, or "YAW PITCH ROLL" in radians), ``~odom_combined_topic`` (robot_pose_ekf's
-geometry_msgs/PoseWithCovarianceStamped output; '' off), ``~compiled`` (bool, default
-config/ros.yaml's ``estimator.compiled``: the per-reading steps compiled,
-diffbot.estimation.compiled_pipeline, the same estimates; it takes the EKF without the IMU's
-absolute yaw and dead reckoning, both without odometry; other configurations run the classes).
-Subscribes: joint_states (sensor_msgs/JointState), imu (sensor_msgs/Imu; both taken as bytes,
-rospy.AnyMsg, and decoded by diffbot.ros.convert: a publisher of another type is rejected and
-counted, 'wrong_type'), cmd_vel
-(geometry_msgs/Twist, stamped on arrival with this node's clock, as a bag records it), and the
-odometry topic when set.
+geometry_msgs/PoseWithCovarianceStamped output; '' off).
+Subscribes: joint_states (sensor_msgs/JointState), imu (sensor_msgs/Imu) and the odometry topic
+when set (nav_msgs/Odometry), all taken as bytes (rospy.AnyMsg) and decoded by diffbot.ros.wire
+(a publisher of another type is rejected and counted, 'wrong_type'), and cmd_vel
+(geometry_msgs/Twist, stamped on arrival with this node's clock, as a bag records it).
 Publishes: nav_msgs/Odometry, pose in odom (origin at the robot's start) and twist in base_link,
 with their covariances, and with ``~publish_tf`` the same pose as TF (built only while /tf has a
 subscriber); at most ``publish_rate`` estimates per second of message time (the first of each
-slot: diffbot.estimation.pipeline.PublishSlots; the compiled pipeline runs the readings between
-two of them in one call); and /diagnostics (below).
+period: diffbot.estimation.throttle); and /diagnostics (below).
 
 Each message is put in the inbox with its arrival time, in arrival order. Reading the inbox
-converts each message, counts it in its stream's monitor, puts the readings in stamp order
-(diffbot.estimation.ordering: how the topics' threads interleave does not matter; a command
-counts at its arrival) and feeds them to the pipeline, in the order ``python -m diffbot replay``
-uses for a bag, so that online and offline estimates agree. The inbox is read when a message
-comes that may give an estimate that is due (its header's stamp opens a publish slot, or it has
-none: odometry), when DEFER_AT_MOST messages wait (or the inbox is full), and before each health
-evaluation; a command waits for the next reading (it gives no estimate, and it keeps its place
-in arrival order). So the messages between two publications are read together, in one warm pass,
-which costs less than reading each as it comes (docs/performance.md), and every estimate that is
-due is published as soon as its messages are in: a message whose stamp lies in a slot already
-taken can neither be due nor let the ordering release one that is. One thread at a time reads,
-the subscriber thread that finds the feed lock free; one that finds it taken leaves its message
-to the holder, which looks at the inbox again after letting go: no subscriber thread waits for
-another and no thread is woken per message (a worker thread woken for each of the ~370 messages
-a second cost more than the filter).
+decodes each message, counts it in its stream's monitor and hands the readings of the pass, in
+arrival order, to the pipeline, which puts them in stamp order (diffbot.estimation.ordering: how
+the topics' threads interleave does not matter; a command counts at its arrival) as
+``python -m diffbot replay`` does for a bag, so that online and offline estimates agree. The
+inbox is read when a message comes that may give an estimate to publish (its header's stamp
+starts a publish period), when DEFER_AT_MOST messages wait (or the inbox is full), and before
+each health evaluation; a command waits for the next reading (it gives no estimate, and it keeps
+its place in arrival order). So the messages between two publications are read together, in one
+pass and one call of the compiled pipeline, and every estimate to publish is published as soon
+as its messages are in. One thread at a time reads, the subscriber thread that finds the feed
+lock free; one that finds it taken leaves its message to the holder, which looks at the inbox
+again after letting go.
 
 Health (diffbot.diagnostics, configuration /diffbot/diagnostics): every input topic has a
 monitor (rate, age, delay, rejections; the IMU also frozen and clipped readings, the encoders
@@ -54,7 +46,7 @@ rejects a rate that disagrees with the encoders (the orientation of such a readi
 
 A clock that jumps back (a simulation restarted, a bag played in a loop: ROS time and the
 readings' stamps both go back by more than ``ekf.clock_jump_back``) starts the estimate over:
-the readings waiting for their turn are dropped, the ordering starts afresh, and the pipeline
+the readings waiting for their turn are dropped, the stamp order starts afresh, and the pipeline
 resets its estimator to the initial pose at the new time.
 """
 from __future__ import annotations
@@ -71,14 +63,12 @@ import tf2_ros
 from geometry_msgs.msg import PoseWithCovarianceStamped, Twist
 from nav_msgs.msg import Odometry
 
-from diffbot import bag_decode
 from diffbot.diagnostics import FROZEN, ClockMonitor, Health, Level, SensorMonitor, estimator_health
-from diffbot.estimation import ESTIMATORS, EstimationConfig, compiled_pipeline, make_pipeline
-from diffbot.estimation.pipeline import SENSORS_USED, PublishSlots
-from diffbot.estimation.imu_mount import ImuMount, parse_mount
-from diffbot.estimation.ordering import OUT_OF_ORDER, OrderedInput
+from diffbot.estimation import ESTIMATORS, SENSORS_USED, EstimationConfig, Pipeline, records
+from diffbot.estimation.mount import ImuMount, parse_mount
+from diffbot.estimation.throttle import PublishThrottle
 from diffbot.kinematics import RobotGeometry
-from diffbot.ros import convert, params
+from diffbot.ros import convert, params, wire
 from diffbot.ros.diagnostics import DiagnosticsPublisher, ReachableWatchdog, load_config
 from diffbot.ros.runner import run_node
 from diffbot.ros.watchdog import publisher
@@ -88,6 +78,7 @@ INBOX_FACTOR = 5               # messages the inbox holds: this many subscriber 
 DEFER_AT_MOST = 32             # messages left in the inbox for a later one to read (fewer in a smaller inbox)
 HEALTH_PERIOD = 0.25           # s of wall time between health evaluations (published when due: a change of level within this)
 MOVING = 1e-3                  # m/s or rad/s: a command above this should make the wheels turn
+OUT_OF_ORDER = 'order/out_of_order'
 
 #: Which input stream a rejection key (``prefix/reason``) of the pipeline or its filter is about.
 REJECTION_STREAMS = {'wheels': 'joint_states', 'encoders': 'joint_states', 'imu': 'imu',
@@ -118,12 +109,7 @@ class EstimatorNode:
         if self.mount_source not in ('', 'tf'):
             mount = ImuMount(parse_mount(self.mount_source))
         diagnostics = load_config()
-        self.pipeline = make_pipeline(self.name, geometry, estimation, mount=mount)
-        if params.private('compiled', self.config.compiled, bool) and not odom_topic and \
-                compiled_pipeline.supports(self.pipeline):
-            self.pipeline = compiled_pipeline.CompiledPipeline(self.pipeline)
-        self.compiled = isinstance(self.pipeline, compiled_pipeline.CompiledPipeline)   # it takes ImuRates
-        self.reorder_wait = estimation.reorder_wait
+        self.pipeline = Pipeline(self.name, geometry, estimation, mount=mount, ordered=True)
         self.clock_jump_back = estimation.ekf.clock_jump_back
         # ROS time, s: rospy.get_time's value, without its Time object off simulated time
         self._now = rospy.get_time if rospy.get_param('/use_sim_time', False) else time.time
@@ -133,14 +119,16 @@ class EstimatorNode:
             self._tf_listener = tf2_ros.TransformListener(self.tf_buffer)
         self.rejected: Counter = Counter()       # readings this node did not feed, by reason
         self._count_lock = threading.Lock()
-        self._feed_lock = threading.Lock()       # one reading at a time through ordering and pipeline
-        self._slots = PublishSlots(self.config.publish_rate)   # which estimates are published
-        self.order = OrderedInput([self.pipeline], self.reorder_wait)
+        self._feed_lock = threading.Lock()       # one pass at a time through the pipeline
+        self._throttle = PublishThrottle(self.config.publish_rate)   # which estimates are published
         self._inbox: deque = deque()             # (stream, arrival time, message) waiting to be read
         self._readers = {'joint_states': self._joint_state, 'imu': self._imu, 'odometry': self._odometry,
                          'cmd_vel': self._cmd_vel}
         self._inbox_size = INBOX_FACTOR * self.config.queue_size
         self._read_at = min(DEFER_AT_MOST, self._inbox_size)   # messages waiting that are read anyway
+        self._batch = records.readings(self._inbox_size + 1)   # the readings of one pass
+        self._batched = 0
+        self._reading = records.readings(1)      # the message being read (an array of one)
         self.inbox_max = 0                       # deepest the inbox has been
         self.published = 0                       # estimates published
         self.resets = 0                          # clock jumps back handled
@@ -150,7 +138,7 @@ class EstimatorNode:
         self._reporter = threading.Thread(target=self._report, name='diagnostics', daemon=True)
         q = self.config.queue_size
         self.odom_pub = publisher(self.pose_topic, Odometry, queue_size=q)
-        self._odometry = Odometry()              # filled in for each estimate published
+        self._odometry_msg = Odometry()          # filled in for each estimate published
         self.tf = tf2_ros.TransformBroadcaster() if self.publish_tf else None
         combined = params.private('odom_combined_topic', '', str)
         self.combined_pub = publisher(combined, PoseWithCovarianceStamped, queue_size=q) if combined else None
@@ -164,7 +152,7 @@ class EstimatorNode:
                                     'diagnostics (the readings are still used)',
                         frozen_level=Level.WARN)
         if odom_topic:
-            self._watch('odometry', odom_topic, Odometry, self.on_odometry, q, diagnostics.odometry,
+            self._watch('odometry', odom_topic, rospy.AnyMsg, self.on_odometry, q, diagnostics.odometry,
                         'is the base driver running?')
         if 'imu' in SENSORS_USED[self.name]:     # dead reckoning does not read it at all
             self._watch('imu', ros.topics.imu, rospy.AnyMsg, self.on_imu, q, diagnostics.imu,
@@ -180,8 +168,7 @@ class EstimatorNode:
         self._reporter.start()
         rospy.on_shutdown(self._summary)
         rospy.loginfo(f'{self.name} estimator publishing {rospy.resolve_name(self.pose_topic)}'
-                      f'{" and TF " + self.frames.odom + " -> " + self.frames.base_link if self.tf else ""}'
-                      f'{" (the compiled pipeline)" if self.compiled else ""}')
+                      f'{" and TF " + self.frames.odom + " -> " + self.frames.base_link if self.tf else ""}')
 
     def _watch(self, stream: str, topic: str, data_class, callback, queue_size: int, config,
                check: str, **monitor_options) -> None:
@@ -192,21 +179,21 @@ class EstimatorNode:
 
     # -------------------------------------------------------------------- inputs
     def on_joint_state(self, msg: rospy.AnyMsg) -> None:
-        self._receive('joint_states', msg, bag_decode.header_stamp(msg._buff))
+        self._receive('joint_states', msg, wire.header_stamp(msg._buff))
 
     def on_imu(self, msg: rospy.AnyMsg) -> None:
-        self._receive('imu', msg, bag_decode.header_stamp(msg._buff))
+        self._receive('imu', msg, wire.header_stamp(msg._buff))
 
-    def on_odometry(self, msg: Odometry) -> None:
-        self._receive('odometry', msg)
+    def on_odometry(self, msg: rospy.AnyMsg) -> None:
+        self._receive('odometry', msg, wire.header_stamp(msg._buff))
 
     def on_cmd_vel(self, msg: Twist) -> None:
         self._receive('cmd_vel', msg, None)
 
-    def _receive(self, stream: str, msg, stamp: Optional[float] = math.nan) -> None:
+    def _receive(self, stream: str, msg, stamp: Optional[float]) -> None:
         """Put a message in the inbox with its arrival time; read the inbox if the message may
-        give an estimate that is due (the module docstring). stamp: s, its header's; NaN when
-        unknown (read at once), None for a command (it gives no estimate: read with the next)."""
+        give an estimate to publish (the module docstring). stamp: s, its header's (NaN when
+        unknown: read at once), None for a command (it gives no estimate: read with the next)."""
         now = self._now()
         if len(self._inbox) >= self._inbox_size:    # feeding cannot keep up: drop, count, say so
             self._count(f'{stream}/backlog')
@@ -215,55 +202,71 @@ class EstimatorNode:
             return
         self._inbox.append((stream, now, msg))
         if len(self._inbox) >= self._read_at or (stamp is not None and (
-                math.isnan(stamp) or self._slots.opens(stamp))):
+                math.isnan(stamp) or self._throttle.starts_period(stamp))):
             self._drain()
+
+    def _blank_reading(self):
+        """The reading the message being read is decoded into, emptied."""
+        self._reading[0] = records.BLANK_READING
+        return self._reading[0]
 
     def _joint_state(self, now: float, msg: rospy.AnyMsg) -> None:
         monitor = self.monitors['joint_states']
+        r = self._blank_reading()
         try:
-            angles = convert.wheel_angles_from_bytes(msg._buff, msg._connection_header.get('md5sum', ''))
+            wire.joint_state(msg._buff, msg._connection_header.get('md5sum', ''), r)
         except convert.RejectedMessage as exc:
             monitor.rejected(exc.reason, now)
             return self._reject('joint_states', exc)
-        monitor.reading(now, angles.stamp, (angles.left, angles.right), changing=self._moving)
-        self._feed('wheels', angles.stamp, angles)
+        monitor.reading(now, float(r['stamp']), (float(r['left']), float(r['right'])), changing=self._moving)
+        self._take(float(r['stamp']))
 
     def _imu(self, now: float, msg: rospy.AnyMsg) -> None:
         monitor = self.monitors['imu']
+        r = self._blank_reading()
         try:
-            imu = convert.imu_from_bytes(msg._buff, msg._connection_header.get('md5sum', ''), self.compiled)
+            frame_id, values = wire.imu(msg._buff, msg._connection_header.get('md5sum', ''), r)
         except convert.RejectedMessage as exc:
             monitor.rejected(exc.reason, now)
             return self._reject('imu', exc)
-        sample = imu.sample
-        verdict = monitor.reading(now, sample.stamp, imu.values, ranged=imu.values[:3])
+        verdict = monitor.reading(now, float(r['stamp']), values, ranged=values[:3])
         if verdict == FROZEN:          # stale values, orientation included: not fused
             count = self._count('imu/frozen')
             rospy.logwarn_throttle(5.0, f'{self.name}: the IMU repeats the same reading: not fused '
                                         f'({count} so far); see /diagnostics')
             return
         if self.tf_buffer is not None:
-            self._mount_from_tf(imu.frame_id)
-        self._feed('imu', sample.stamp, sample)
+            self._mount_from_tf(frame_id)
+        self._take(float(r['stamp']))
 
-    def _odometry(self, now: float, msg: Odometry) -> None:
-        twist = convert.body_twist_from_odometry(msg)
-        self.monitors['odometry'].reading(now, twist.stamp)
-        self._feed('odometry', twist.stamp, twist)
+    def _odometry(self, now: float, msg: rospy.AnyMsg) -> None:
+        monitor = self.monitors['odometry']
+        r = self._blank_reading()
+        try:
+            wire.odometry(msg._buff, msg._connection_header.get('md5sum', ''), r)
+        except convert.RejectedMessage as exc:
+            monitor.rejected(exc.reason, now)
+            return self._reject('odometry', exc)
+        monitor.reading(now, float(r['stamp']))
+        self._take(float(r['stamp']))
 
     def _mount_from_tf(self, imu_frame: str) -> None:
-        """The IMU's mount from TF (base_link -> the IMU's frame), looked up until it is found."""
+        """The IMU's mount from TF (base_link -> the IMU's frame), looked up until it is found; it
+        goes into the pass as a mount reading, applied from the next reading on."""
         try:
             tf = self.tf_buffer.lookup_transform(self.frames.base_link, imu_frame, rospy.Time(0))
         except (tf2_ros.LookupException, tf2_ros.ConnectivityException, tf2_ros.ExtrapolationException):
             rospy.logwarn_throttle(10.0, f'{self.name}: no transform {self.frames.base_link} -> {imu_frame} '
                                          'yet; using the configured IMU mount')
             return
-        r = tf.transform.rotation
-        self.pipeline.mount = ImuMount.from_quaternion([r.x, r.y, r.z, r.w])
+        q = tf.transform.rotation
+        self._batch[self._batched] = records.BLANK_READING
+        mount = self._batch[self._batched]
+        mount['kind'], mount['stamp'], mount['orientation'] = records.MOUNT, self._now(), (q.x, q.y, q.z, q.w)
+        self._batched += 1
         self.tf_buffer = None
         rospy.loginfo(f'{self.name}: IMU mount from TF {self.frames.base_link} -> {imu_frame}: '
-                      f'{self.pipeline.mount.config}')
+                      f'{ImuMount.from_quaternion([q.x, q.y, q.z, q.w]).config}')
 
     def _cmd_vel(self, now: float, msg: Twist) -> None:
         if now <= 0.0:          # use_sim_time and no /clock yet
@@ -271,75 +274,87 @@ class EstimatorNode:
         cmd = convert.body_twist_from_twist(msg, now)
         self.monitors['cmd_vel'].reading(now)
         self._moving = abs(cmd.v) > MOVING or abs(cmd.omega) > MOVING
-        self._feed('cmd_vel', now, cmd)
+        r = self._blank_reading()
+        r['kind'], r['stamp'], r['v'], r['omega'] = records.COMMAND, now, cmd.v, cmd.omega
+        self._append(r)
+
+    def _take(self, stamp: float) -> None:
+        """The sensor reading just decoded goes into the pass; a clock that jumped back starts
+        the estimate over first."""
+        if stamp < self._newest - self.clock_jump_back and rospy.get_time() < self._newest - self.clock_jump_back:
+            self._start_over(stamp)
+        elif stamp > self._newest:
+            self._newest = stamp
+        self._append(self._reading[0])
+
+    def _append(self, r) -> None:
+        self._batch[self._batched] = r
+        self._batched += 1
 
     def _drain(self) -> None:
-        """Read and feed the inbox's messages, oldest first, if no other thread does (the module
-        docstring)."""
+        """Read the inbox's messages, oldest first, and feed their readings to the pipeline in
+        one pass, if no other thread does (the module docstring)."""
         read = self._readers
         while self._inbox and self._feed_lock.acquire(blocking=False):
             try:
-                while self._inbox:
+                while self._inbox and self._batched < self._batch.size - 2:     # a mount and a reading fit
                     stream, now, msg = self._inbox.popleft()
                     depth = len(self._inbox)
                     if depth > self.inbox_max:
                         self.inbox_max = depth
                     read[stream](now, msg)
+                self._run_pass()
             except rospy.ROSException:      # publishing while shutting down
                 pass
             finally:
                 self._feed_lock.release()
 
-    def _feed(self, stream: str, stamp: float, reading) -> None:
-        """Order the reading, run the pipeline on what the ordering releases, publish."""
-        if stream != 'cmd_vel':
-            if stamp < self._newest - self.clock_jump_back and \
-                    rospy.get_time() < self._newest - self.clock_jump_back:
-                self._start_over(stamp)
-            elif stamp > self._newest:
-                self._newest = stamp
-        for _, estimate in self.order.push(stream, reading, arrival=stamp, due=self._slots):
-            self._latest = estimate
-            self._publish(estimate)
+    def _run_pass(self) -> None:
+        """The readings of the pass through the pipeline; the estimates that are due published."""
+        if not self._batched:
+            return
+        made = self.pipeline.feed(self._batch[:self._batched])
+        self._batched = 0
+        for i in self._throttle.due(made['stamp'].tolist()):
+            self._latest = records.estimate_of(made[i], self.name)
+            self._publish(self._latest)
 
     def _start_over(self, stamp: float) -> None:
         """The clock jumped back (a reading stamped well before the newest one while ROS time
-        went back too; a late reading alone, a backlog after a lost link, is the ordering's
-        business): drop what waits, order afresh; the pipeline resets its estimator."""
+        went back too; a late reading alone, a backlog after a lost link, is the stamp order's
+        business): feed what the pass holds before this reading, drop what waits, order afresh;
+        the pipeline resets its estimator at this reading."""
         self.resets += 1
         rospy.logwarn(f'{self.name}: the clock jumped back from {self._newest:.3f} s to '
                       f'{stamp:.3f} s (a restarted simulation or a looping bag): starting the '
                       f'estimate over')
+        self._run_pass()
         dropped = 0
         while self._inbox:
             self._inbox.popleft()
             dropped += 1
         self._count('clock/dropped_on_reset', dropped)
-        self.order = OrderedInput([self.pipeline], self.reorder_wait)
-        self._slots.reset()
+        self.pipeline.restart_ordering()
+        self._throttle.reset()
         self._newest = stamp
         self._latest = None
 
     def _pipeline_rejections(self) -> dict:
-        """The pipeline's and the ordering's rejection counts so far, the inbox read first (for
-        the diagnostics thread: the monitors then know every message received; messages that
-        came while it held the feed lock are read after)."""
+        """The pipeline's rejection counts so far (its stamp order's drops included), the inbox
+        read first (for the diagnostics thread: the monitors then know every message received;
+        messages that came while it held the feed lock are read after)."""
         self._drain()
         with self._feed_lock:
-            counts = self._fed_rejections()
+            counts = dict(self.pipeline.rejections)
         self._drain()
         return counts
 
-    def _fed_rejections(self) -> dict:
-        """The pipeline's rejection counts and the ordering's drops (ordering.OUT_OF_ORDER)."""
-        return {**self.pipeline.rejections, **self.order.rejections}
-
     def _summary(self) -> None:
         self._drain()
-        rejected = dict(Counter(self._fed_rejections()) + self.rejected)
+        rejected = dict(Counter(self.pipeline.rejections) + self.rejected)
         dropped = ''
-        if self.order.dropped_old:
-            dropped = f', the first reading dropped out of order stamped {self.order.first_dropped:.3f} s'
+        if self.pipeline.ordering.dropped:
+            dropped = f', the first reading dropped out of order stamped {self.pipeline.ordering.first_dropped:.3f} s'
         rospy.loginfo(f'{self.name}: accepted {dict(self.pipeline.stats.accepted)}, '
                       f'rejected {rejected or "nothing"}{dropped}, {self.published} estimates '
                       f'published, inbox at most {self.inbox_max} deep')
@@ -358,7 +373,7 @@ class EstimatorNode:
     def _publish(self, est: Estimate) -> None:
         """Publish an estimate that is due: Odometry, and the pose and TF where configured."""
         self.odom_pub.publish(convert.odometry_from_estimate(
-            est, self.frames.odom, self.frames.base_link, self.config.planar_variance, self._odometry))
+            est, self.frames.odom, self.frames.base_link, self.config.planar_variance, self._odometry_msg))
         self.published += 1
         if self.combined_pub is not None:
             self.combined_pub.publish(convert.pose_with_covariance_from_estimate(
@@ -406,7 +421,7 @@ class EstimatorNode:
                  ('clock_resets', str(self.resets))]
         extra += [(f'rejected/{k}', str(v)) for k, v in sorted({**rejections, **own}.items())]
         if OUT_OF_ORDER in rejections:
-            extra.append(('first_out_of_order_stamp', f'{self.order.first_dropped:.3f}'))
+            extra.append(('first_out_of_order_stamp', f'{self.pipeline.ordering.first_dropped:.3f}'))
         estimate = estimator_health('estimate', {s: inputs[s] for s in self.fused}, self._latest, extra)
         return [estimate] + list(inputs.values()) + ([clock] if clock is not None else [])
 

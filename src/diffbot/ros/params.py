@@ -114,13 +114,10 @@ class EstimatorConfig:
     the 6x6 covariances. queue_size: of the sensor subscribers (deep enough for 250 Hz IMU
     bursts) and of the publishers. (How long a reading waits for the other sensor topics, to
     be fed in stamp order, is ``reorder_wait`` of config/estimation.yaml: the replay uses it too.)
-    compiled: run the estimators' per-reading steps compiled (diffbot.estimation.compiled_pipeline:
-    the same estimates for less CPU) where it takes the configuration; false: the classes.
     """
     publish_rate: float = 50.0
     planar_variance: float = 1e-9
     queue_size: int = 200
-    compiled: bool = True
 
     def __post_init__(self):
         if self.publish_rate < 0.0 or not self.planar_variance > 0.0 or self.queue_size < 1:

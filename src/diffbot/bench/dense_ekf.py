@@ -1,25 +1,64 @@
-"""diffbot's EKF written densely, as the paper's code computes a filter: the reference for the benchmark.
+"""diffbot's EKF written densely, as the paper's code computes a filter: the benchmark's reference.
 
-The same model, measurements, gate and Joseph form as ``Ekf``, but every step builds full
-matrices (F, Q, H, the identity) with numpy and inverts S with ``np.linalg.inv``, as the
-original code and ``Ekf`` before its optimisation did. Its results equal ``Ekf``'s to rounding;
-``python -m diffbot bench`` times both on the same measurements.
+The same model (diffbot.estimation.model), measurements, gate and Joseph form as diffbot's EKF,
+but every step builds full matrices (F, Q, H, the identity) with numpy and inverts S with
+``np.linalg.inv``, as the original code did. Its results equal the compiled filter's to rounding;
+``python -m diffbot bench`` times both on the same measurements, in order (no late or reset
+handling).
 """
 from __future__ import annotations
 
 import math
+from collections import Counter
+from typing import Optional
 
 import numpy as np
 
-from diffbot.estimation.ekf import BG, TH, VL, VR, X, Y, Ekf
+from diffbot.estimation.config import EkfConfig
 from diffbot.estimation.measurement import Measurement
-from diffbot.kinematics import arc_step, arc_step_jacobians, wheel_to_arc_matrix, wrap_angle
+from diffbot.estimation.model import BG, TH, VL, VR, X, Y
+from diffbot.kinematics import RobotGeometry, arc_step, arc_step_jacobians, wheel_to_arc_matrix, wheels_from_body, \
+    wrap_angle
 
 
-class DenseEkf(Ekf):
-    """``Ekf`` with dense matrix arithmetic throughout (for comparison only)."""
+class DenseEkf:
+    """diffbot's EKF with dense matrix arithmetic throughout (for comparison only)."""
 
     name = 'ekf_dense'
+
+    def __init__(self, geometry: RobotGeometry = RobotGeometry(), config: EkfConfig = EkfConfig()):
+        self.geometry, self.config = geometry, config
+        self.n = 6 if config.use_gyro_bias else 5
+        self.turn_track_width = geometry.track_width * config.track_width_multiplier
+        self.x = np.zeros(self.n)
+        sig = [config.initial_position_sigma, config.initial_position_sigma, config.initial_heading_sigma,
+               config.initial_speed_sigma, config.initial_speed_sigma, config.initial_bias_sigma][:self.n]
+        self.P = np.diag(np.square(sig))
+        self.t: Optional[float] = None
+        self.u: Optional[np.ndarray] = None
+        self.rejected: Counter = Counter()
+        self.updates = 0
+
+    def set_command(self, cmd) -> None:
+        if self.config.use_commands:
+            self.u = np.array(wheels_from_body(cmd.v, cmd.omega, self.geometry.track_width))
+
+    def observation_row(self, quantity: str) -> np.ndarray:
+        h = np.zeros(self.n)
+        W = self.turn_track_width
+        if quantity == 'v_right':
+            h[VR] = 1.0
+        elif quantity == 'v_left':
+            h[VL] = 1.0
+        elif quantity == 'v':
+            h[VR] = h[VL] = 0.5
+        elif quantity in ('omega', 'yaw_rate'):
+            h[VR], h[VL] = 1.0 / W, -1.0 / W
+            if quantity == 'yaw_rate' and self.n == 6:
+                h[BG] = 1.0
+        elif quantity == 'yaw':
+            h[TH] = 1.0
+        return h
 
     def transition(self, x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         c = self.config
@@ -60,10 +99,7 @@ class DenseEkf(Ekf):
         self.t = max(self.t, t)
 
     def update(self, m: Measurement) -> bool:
-        if not self._advance_to(m):
-            return False
-        if 'yaw' in m.quantities and not self.yaw_initialised:
-            self._initialise_yaw(m)
+        self.predict(m.stamp)
         H = np.array([self.observation_row(q) for q in m.quantities])
         y = m.z - H @ self.x
         angular = m.angular

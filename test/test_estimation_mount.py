@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from diffbot.estimation.imu_mount import ImuMount, MountConfig
+from diffbot.estimation.config import MountConfig
+from diffbot.estimation.mount import ImuMount
 from diffbot.types import ImuSample
 
 

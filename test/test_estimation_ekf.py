@@ -1,4 +1,5 @@
 """diffbot's EKF: Jacobians, consistency (NEES), gyro bias, gating, stamps; the paper's EKF drifts."""
+import dataclasses
 import math
 
 import numpy as np
@@ -6,7 +7,8 @@ import pytest
 from scipy.stats import chi2
 
 from diffbot.estimation import make_pipeline
-from diffbot.estimation.ekf import BG, TH, VL, VR, Ekf, EkfConfig
+from diffbot.estimation.config import EkfConfig, EstimationConfig
+from diffbot.estimation.ekf import BG, TH, VL, VR, Ekf
 from diffbot.estimation.measurement import Measurement, MeasurementError
 from diffbot.kinematics import wrap_angle
 from diffbot.types import BodyTwist
@@ -70,8 +72,6 @@ def test_ekf_is_consistent_average_nees_in_95_percent_chi_square_band():
 
 
 def _run_biased(name, bias=0.016, seconds=None, use_gyro_bias=True):
-    from diffbot.estimation.pipeline import EstimationConfig
-    import dataclasses
     config = EstimationConfig()
     config = dataclasses.replace(config, ekf=dataclasses.replace(config.ekf, use_gyro_bias=use_gyro_bias))
     d = drive(TOUR)
@@ -86,7 +86,7 @@ def _run_biased(name, bias=0.016, seconds=None, use_gyro_bias=True):
 
 def test_gyro_bias_state_converges_on_a_biased_gyro():
     p, d = _run_biased('ekf')
-    assert p.estimator.filter.gyro_bias == pytest.approx(0.016, abs=0.004)
+    assert p.gyro_bias == pytest.approx(0.016, abs=0.004)
     assert abs(wrap_angle(p.latest().theta - d.truth[-1, 2])) < 0.02
 
 
@@ -118,7 +118,7 @@ def test_outlier_is_gated_and_counted():
 
 def test_covariance_stays_symmetric_positive_definite():
     p, _ = _run_biased('ekf')
-    P = p.estimator.filter.P
+    P = p.P
     assert np.allclose(P, P.T)
     assert np.all(np.linalg.eigvalsh(P) > 0)
 

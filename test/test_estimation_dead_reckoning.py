@@ -4,20 +4,19 @@ import math
 import numpy as np
 import pytest
 
-from diffbot.estimation.dead_reckoning import DeadReckoning
-from diffbot.kinematics import WheelMotionTracker
+from diffbot.estimation import Pipeline
+from diffbot.estimation.dead_reckoning import move, wheel_arc
+from diffbot.kinematics import arc_step, arc_step_jacobians, wheel_to_arc_matrix
 from diffbot.types import BodyTwist
 from synthetic import GEOM, Segment, drive, wheel_angles
 
 
 def run_dead_reckoning(segments):
     d = drive(segments, lag=0.0)
-    dr, tracker = DeadReckoning(GEOM), WheelMotionTracker(GEOM)
+    dr = Pipeline('dead_reckoning', GEOM)
     for w in wheel_angles(d):
-        m = tracker.update(w)
-        if m:
-            e = dr.on_wheel_motion(m)
-    return e, d.truth[-1]
+        dr.wheels(w)
+    return dr.latest(), d.truth[-1]
 
 
 @pytest.mark.parametrize('segment', [Segment(3.0, 0.2, 0.2),        # straight line
@@ -36,12 +35,11 @@ def test_noise_free_analytic_cases_are_exact(segment):
 
 def test_covariance_grows_with_distance_not_time():
     d = drive([Segment(2.0, 0.0, 0.0), Segment(2.0, 0.2, 0.2), Segment(2.0, 0.0, 0.0)], lag=0.0)
-    dr, tracker = DeadReckoning(GEOM), WheelMotionTracker(GEOM)
+    dr = Pipeline('dead_reckoning', GEOM)
     var = []
     for w in wheel_angles(d):
-        m = tracker.update(w)
-        if m:
-            e = dr.on_wheel_motion(m)
+        e = dr.wheels(w)
+        if e is not None:
             var.append((e.stamp, np.trace(e.pose_cov)))
     var = np.array(var)
     standing = var[var[:, 0] < d.t[0] + 1.9, 1]
@@ -53,18 +51,16 @@ def test_covariance_grows_with_distance_not_time():
 
 
 def test_odometry_twist_is_integrated_between_messages():
-    dr = DeadReckoning(GEOM)
+    dr = Pipeline('dead_reckoning', GEOM)
     for k in range(101):
-        dr.on_odometry(BodyTwist(10.0 + 0.1 * k, 0.5, 0.0))
-    e = dr.estimate()
+        dr.odometry(BodyTwist(10.0 + 0.1 * k, 0.5, 0.0))
+    e = dr.latest()
     assert (e.x, e.y) == pytest.approx((5.0, 0.0), abs=1e-9)
 
 
 def test_the_compiled_step_is_the_arc_and_its_jacobians_in_numpy():
     # move / wheel_arc (numba) against the same equations in numpy: kinematics.arc_step and
     # arc_step_jacobians, P' = F P F^T + G (M W M^T) G^T
-    from diffbot.estimation.dead_reckoning import move, wheel_arc
-    from diffbot.kinematics import arc_step, arc_step_jacobians, wheel_to_arc_matrix
     rng = np.random.default_rng(7)
     M = wheel_to_arc_matrix(GEOM.track_width)
     for d_right, d_left in [(0.01, 0.01), (0.01, -0.01), (0.0, 0.0)] + [tuple(rng.normal(0, 0.01, 2)) for _ in range(20)]:
