@@ -1,12 +1,40 @@
-"""pytest set-up shared by all tests: the package under src/ is importable without installing."""
+"""pytest set-up shared by all tests: the package under src/ and the test helpers under
+support/ are importable without installing; the ``ros`` marker.
+
+A test that starts a ROS graph (roscore, launch files, nodes) carries ``pytest.mark.ros`` (a
+module of them: ``pytestmark = pytest.mark.ros``), so that ``-m "not ros"`` runs the unit tests
+alone. A module that uses the graph helpers without the marker is an error at collection.
+"""
+import re
 import sys
 from pathlib import Path
 
-SRC = Path(__file__).resolve().parents[1] / 'src'
-if str(SRC) not in sys.path:
-    sys.path.insert(0, str(SRC))
+HERE = Path(__file__).resolve().parent
+for path in (HERE.parent / 'src', HERE / 'support'):
+    if str(path) not in sys.path:
+        sys.path.insert(0, str(path))
 
 import pytest  # noqa: E402
+
+#: What a module that starts a ROS graph calls.
+GRAPH_HELPERS = re.compile(r'\b(ros_graph|Roscore|RosLaunch|launch_and_wait|probe\.start)\(|run_tests')
+
+
+def pytest_configure(config):
+    config.addinivalue_line('markers', 'ros: the test starts a ROS graph (roscore and nodes); '
+                                       '-m "not ros" runs the unit tests alone')
+
+
+def pytest_collection_modifyitems(config, items):
+    unmarked = set()
+    for item in items:
+        source = Path(str(item.fspath))
+        if item.get_closest_marker('ros') is None and source.name.startswith('test_') and \
+                GRAPH_HELPERS.search(source.read_text()):
+            unmarked.add(source.name)
+    if unmarked:
+        raise pytest.UsageError(f'{", ".join(sorted(unmarked))}: starts a ROS graph but its tests are not marked '
+                                f'ros (pytestmark = pytest.mark.ros)')
 
 
 @pytest.fixture(scope='module')

@@ -2,7 +2,7 @@
 
 Every bag of bags/ and the sensor-fault bags replayed by the command line (estimates.csv's
 digest, metrics.json), the Husky bag where ../shared is present, and a few closed-loop runs.
-A change that is meant to move a number re-records them (``python test/golden_outputs.py
+A change that is meant to move a number re-records them (``python test/support/golden_outputs.py
 --write``) and says why in its commit.
 """
 import json

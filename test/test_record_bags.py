@@ -19,6 +19,8 @@ from diffbot.replay import run_replay
 from diffbot.sim.scenario import load_scenario
 from rosgraph_helpers import REPO, ros_environment
 
+pytestmark = pytest.mark.ros
+
 SCENARIO = 'slip'
 PLANT_TOPICS = {'/joint_states', '/imu/data', '/cmd_vel', '/ground_truth/odom', '/tf_static'}
 MAX_BAG_BYTES = 2_000_000

@@ -17,6 +17,8 @@ from diffbot.ros import bench_graph
 from diffbot.trajectory import load_trajectory
 from rosgraph_helpers import ros_environment
 
+pytestmark = pytest.mark.ros
+
 MS = 1_000_000                                    # ns
 
 

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 import rospy
 from geometry_msgs.msg import Twist
-from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, JointState
 
 from diffbot.ros import convert

@@ -15,6 +15,8 @@ import pytest
 from diffbot.ros.launcher import Process, RosLaunch
 from rosgraph_helpers import ros_graph
 
+pytestmark = pytest.mark.ros
+
 PEER_BAG = Path(__file__).resolve().parents[2] / 'shared' / 'peer-bags' / 'husky_parking_lot.bag'
 REFERENCE = (-40.0454, -76.9988)
 TOLERANCE = 1.0452

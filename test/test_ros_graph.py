@@ -36,6 +36,8 @@ from diffbot.trajectory import load_trajectory
 from rosgraph_helpers import (REPO, launch_and_wait, ros_environment, ros_graph, scrub_drift,
                               track_factor)
 
+pytestmark = pytest.mark.ros
+
 RTF = 2.0                       # simulated seconds per wall second
 
 

@@ -46,6 +46,8 @@ from diffbot.trajectory import load_trajectory
 from diffbot.wheel_loop import WheelLoopConfig
 from rosgraph_helpers import ros_environment, ros_graph, wait_ended
 
+pytestmark = pytest.mark.ros
+
 GEOMETRY = RobotGeometry()
 STEP = 0.002                        # s, the world's step
 

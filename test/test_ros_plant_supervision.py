@@ -25,6 +25,8 @@ from diffbot.ros.plant_common import AllowListConfig, StallConfig
 from diffbot.wheel_loop import WheelLoopConfig
 from rosgraph_helpers import ros_environment, ros_graph
 
+pytestmark = pytest.mark.ros
+
 OK, WARN, ERROR = 0, 1, 2
 STOPPED = 0.01           # m/s: at rest, allowing for the wheel loop's dither on quantised counts
 SPEED = 0.1              # m/s commanded by the drivers

@@ -34,10 +34,14 @@ import time
 
 import numpy as np
 
+import pytest
+
 from diffbot.ros.launcher import Roscore, RosLaunch
 from rosgraph_helpers import graph_environment, netns_pair, ros_environment
 import reliability_probe as probe
 
+
+pytestmark = pytest.mark.ros
 PORT = 11311
 SHORT_CUT, LONG_CUT = 2.0, 200.0
 COMMAND_TIMEOUT = 0.5          # s, config/ros.yaml plant.command_guard.command_timeout

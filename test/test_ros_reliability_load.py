@@ -22,10 +22,14 @@ import time
 
 import numpy as np
 
+import pytest
+
 from diffbot.ros.launcher import Process
 from rosgraph_helpers import ros_environment, ros_graph
 import reliability_probe as probe
 
+
+pytestmark = pytest.mark.ros
 DURATION = 60.0
 IMU_HZ, ENCODER_HZ = 1000.0, 200.0
 REORDER_WAIT = 0.1          # s, config/estimation.yaml

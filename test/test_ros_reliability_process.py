@@ -21,10 +21,14 @@ from pathlib import Path
 
 import numpy as np
 
+import pytest
+
 from diffbot.ros.launcher import Roscore, RosLaunch
 from rosgraph_helpers import free_port, graph_environment, ros_environment
 import reliability_probe as probe
 
+
+pytestmark = pytest.mark.ros
 TOPICS = ['/robot_controller/status:string', '/cmd_vel:twist', '/diagnostics:diag',
           '/ground_truth/odom:odom']
 GUARD = 'diffbot plant: command guard'

@@ -35,6 +35,8 @@ from diffbot.ros.launcher import Process, Roscore
 from rosgraph_helpers import free_port, graph_environment, ros_environment
 import reliability_probe as probe
 
+pytestmark = pytest.mark.ros
+
 CLOCK_START = 1.0            # config/ros.yaml plant.clock_start
 EKF = '/robot_state_estimate/ekf'
 IMU_LOST = (2.0, 7.0)        # config/scenarios/fault_sensors.yaml

@@ -11,9 +11,13 @@ import time
 import numpy as np
 from matplotlib import image
 
+import pytest
+
 from diffbot.ros.launcher import RosLaunch
 from rosgraph_helpers import ros_environment, ros_graph, xvfb
 
+
+pytestmark = pytest.mark.ros
 REFERENCE_COLOUR = (255, 0, 255)     # config/diffbot.rviz, display "Reference path"
 ERROR_TEXT = (190, 0, 0)             # rviz's colour for the name of a display in error
 DISPLAY_NAMES = (slice(180, 420), slice(44, 170))   # rows, columns of the Displays panel's names

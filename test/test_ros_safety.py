@@ -8,8 +8,12 @@ is tested without ROS in test_safety.py.
 """
 import subprocess
 
+import pytest
+
 from rosgraph_helpers import REPO, ros_environment
 
+
+pytestmark = pytest.mark.ros
 
 def test_plant_stops_on_timeout_nan_and_shutdown_and_clamps_commands(tmp_path):
     env = {**ros_environment(), 'ROS_HOME': str(tmp_path)}

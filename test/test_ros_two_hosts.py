@@ -5,11 +5,15 @@ The robot side runs with ROS_IP set to its own address and ROS_MASTER_URI pointi
 laptop; the bag is recorded on the laptop, so every sensor message in it crossed the link, and
 so did every command. The closed loop must do as well as on one machine (test_ros_graph.py).
 """
+import pytest
+
 from diffbot.cli.demo import read_run, to_world, tracking_metrics
 from diffbot.ros.launcher import Roscore, RosLaunch
 from diffbot.trajectory import load_trajectory
 from rosgraph_helpers import graph_environment, launch_and_wait, netns_pair, ros_environment
 
+
+pytestmark = pytest.mark.ros
 RTF = 2.0
 PORT = 11311            # inside fresh namespaces every port is free
 

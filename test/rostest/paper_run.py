@@ -22,7 +22,7 @@ import rostest
 from nav_msgs.msg import Odometry
 from std_msgs.msg import String
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # test/
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'support'))
 
 from diffbot.cli.demo import to_world, tracking_metrics   # noqa: E402
 from diffbot.ros import convert                             # noqa: E402

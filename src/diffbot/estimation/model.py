@@ -26,12 +26,12 @@ from diffbot.kinematics import body_from_wheels, dsinc, matrix, sinc
 X, Y, TH, VR, VL, BG = range(6)
 
 #: Quantities a measurement may observe, with their units (their codes: place in this tuple).
-QUANTITIES = ('v_right', 'v_left', 'v', 'omega', 'yaw_rate', 'yaw')
-V_RIGHT, V_LEFT, V, OMEGA, YAW_RATE, YAW = range(len(QUANTITIES))
+QUANTITIES = ('v_right', 'v_left', 'v', 'omega', 'yaw_rate', 'yaw', 'x', 'y')
+V_RIGHT, V_LEFT, V, OMEGA, YAW_RATE, YAW, POSITION_X, POSITION_Y = range(len(QUANTITIES))
 UNITS = {'v_right': 'm/s, right wheel ground speed', 'v_left': 'm/s, left wheel ground speed',
          'v': 'm/s, forward body speed', 'omega': 'rad/s, body yaw rate',
          'yaw_rate': 'rad/s, yaw rate as a gyro reports it (body rate plus the gyro bias)',
-         'yaw': 'rad, heading in odom'}
+         'yaw': 'rad, heading in odom', 'x': 'm, position in odom', 'y': 'm, position in odom'}
 #: Quantities that are angles: their innovations are wrapped to (-pi, pi].
 ANGULAR = frozenset({'yaw'})
 
@@ -120,6 +120,10 @@ def observation_row(s, quantity, n):
             h[BG] = 1.0
     elif quantity == YAW:
         h[TH] = 1.0
+    elif quantity == POSITION_X:
+        h[X] = 1.0
+    elif quantity == POSITION_Y:
+        h[Y] = 1.0
     return h
 
 

@@ -28,7 +28,6 @@ from typing import Optional
 
 import numpy as np
 
-from diffbot.estimation.kalman import copy_vector
 from diffbot.estimation.records import COMMAND, READING, SENSOR_KINDS
 from diffbot.jit import njit
 
@@ -93,7 +92,7 @@ class Ordering:
         ``any_held``, whatever the streams: ``release_any``); None otherwise."""
         out = np.zeros(1, READING)
         go = release_any if any_held else release
-        return out if go(self.order[0], self.held, out[0]) else None
+        return out if go(self.order[0], self.held, out) else None
 
 
 @njit
@@ -124,7 +123,7 @@ def push(o, held, r):
 
 @njit
 def release(o, held, out):
-    """Move the held reading that is next in stamp order into out (a READING record) if every
+    """Move the held reading that is next in stamp order into out[0] (a READING array) if every
     live stream has reached its stamp; False when none may go yet."""
     if o.held == 0:
         return False
@@ -147,7 +146,7 @@ def release(o, held, out):
 
 @njit
 def release_any(o, held, out):
-    """Move the oldest held reading into out, whatever the streams (the end of a bag, a
+    """Move the oldest held reading into out[0], whatever the streams (the end of a bag, a
     shutdown); False when none is held."""
     if o.held == 0:
         return False
@@ -158,20 +157,8 @@ def release_any(o, held, out):
 @njit
 def _take(o, held, i, out):
     o.released = max(o.released, o.key_stamp[i])
-    _copy(held[i], out)
+    out[0] = held[i]
     _remove(o, held, i)
-
-
-@njit
-def _copy(src, dst):
-    """dst <- src, two READING records, field by field."""
-    dst.kind, dst.stamp, dst.left, dst.right = src.kind, src.stamp, src.left, src.right
-    copy_vector(dst.rate, src.rate)
-    copy_vector(dst.rate_cov, src.rate_cov)
-    copy_vector(dst.orientation, src.orientation)
-    copy_vector(dst.orientation_cov, src.orientation_cov)
-    dst.v, dst.omega = src.v, src.omega
-    copy_vector(dst.twist_var, src.twist_var)
 
 
 @njit
@@ -189,7 +176,7 @@ def _oldest(o):
 @njit
 def _insert(o, held, r, stamp, rank):
     i = o.held
-    _copy(r, held[i])
+    held[i] = r
     o.key_stamp[i], o.key_rank[i], o.key_arrival[i] = stamp, rank, o.arrivals
     o.arrivals += 1
     o.held += 1
@@ -200,7 +187,7 @@ def _remove(o, held, i):
     """Remove held row i: the last row takes its place."""
     last = o.held - 1
     if i != last:
-        _copy(held[last], held[i])
+        held[i] = held[last]
         o.key_stamp[i], o.key_rank[i], o.key_arrival[i] = o.key_stamp[last], o.key_rank[last], o.key_arrival[last]
     o.held = last
 

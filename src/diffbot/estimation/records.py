@@ -37,6 +37,8 @@ READING = np.dtype([
     ('v', np.float64),                   # odometry, cmd_vel: forward speed, m/s
     ('omega', np.float64),               # odometry, cmd_vel: yaw rate, rad/s
     ('twist_var', np.float64, 2),        # odometry: variances of v and omega; NaN: unknown
+    ('pose', np.float64, 3),             # odometry: x, y (m), yaw (rad) in the odometry's own frame
+    ('pose_cov', np.float64, (3, 3)),    # odometry: covariance of the pose; NaN: unknown
 ])
 
 ESTIMATE = np.dtype([

@@ -61,10 +61,10 @@ def feed_ordered(settings, state, order, held, readings, start, out, scratch):
         if r.kind == MOUNT:
             return n_out, i
         if ordering.full(o):                           # the oldest goes early, to make room
-            ordering.release_any(o, held, scratch[0])
+            ordering.release_any(o, held, scratch)
             n_out = step(s, st, scratch[0], out, n_out)
         ordering.push(o, held, r)
-        while ordering.release(o, held, scratch[0]):
+        while ordering.release(o, held, scratch):
             n_out = step(s, st, scratch[0], out, n_out)
     return n_out, readings.size
 
@@ -74,7 +74,7 @@ def flush(settings, state, order, held, out, scratch):
     """Step every reading the order holds, oldest first (the end of a bag, a shutdown)."""
     s, st, o = settings[0], state[0], order[0]
     n_out = 0
-    while ordering.release_any(o, held, scratch[0]):
+    while ordering.release_any(o, held, scratch):
         n_out = step(s, st, scratch[0], out, n_out)
     return n_out
 

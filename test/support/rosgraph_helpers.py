@@ -28,7 +28,7 @@ import numpy as np
 
 from diffbot.ros.launcher import Process, Roscore, RosLaunch, free_port
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 _ENV_CACHE: dict = {}
 

@@ -1,6 +1,6 @@
 """The outputs a change of the estimation code must reproduce: recorded once, compared by the tests.
 
-``python test/golden_outputs.py --write`` records, into test/data/golden_outputs.json, what
+``python test/support/golden_outputs.py --write`` records, into test/data/golden_outputs.json, what
 ``python -m diffbot replay`` writes (a digest of estimates.csv and the whole metrics.json) for
 every bag in bags/, the sensor-fault bags (synthetic.write_bad_readings_bag, a bag with stamps
 out of order), the Husky bag of ../shared/peer-bags with the README's settings, and what the
@@ -15,8 +15,8 @@ import math
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-for path in (ROOT / 'src', ROOT / 'test'):
+ROOT = Path(__file__).resolve().parents[2]
+for path in (ROOT / 'src', ROOT / 'test' / 'support'):
     if str(path) not in sys.path:
         sys.path.insert(0, str(path))
 
@@ -87,7 +87,7 @@ def record(folder: Path) -> dict:
 if __name__ == '__main__':
     import tempfile
     if sys.argv[1:] != ['--write']:
-        sys.exit('usage: python test/golden_outputs.py --write')
+        sys.exit('usage: python test/support/golden_outputs.py --write')
     with tempfile.TemporaryDirectory() as tmp:
         GOLDEN.parent.mkdir(exist_ok=True)
         GOLDEN.write_text(json.dumps(record(Path(tmp)), indent=1, sort_keys=True) + '\n')
