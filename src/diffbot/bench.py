@@ -125,7 +125,9 @@ class BenchSize:
     per run. controller_steps: control steps per run. replay_duration: s of generated bag.
     sim_duration: s of the paper scenario (None: the scenario's own). compare_samples: closed-loop
     runs of the compare suite timed to estimate the whole suite. ros_duration: s of wall time
-    the ROS nodes are measured over; latency_duration: s of wall time of latencies."""
+    the ROS nodes are measured over; latency_duration: s of wall time of latencies.
+    robot_starts: starts (and fresh imports) of each robot-side executable; robot_duration: s
+    of wall time they are measured over running."""
     runs: int
     ekf_steps: int
     controller_steps: int
@@ -136,6 +138,8 @@ class BenchSize:
     compare_samples: int
     ros_duration: float
     latency_duration: float
+    robot_starts: int = 5
+    robot_duration: float = 30.0
 
 
 FULL = BenchSize(runs=15, ekf_steps=400, controller_steps=100, replay_duration=1800.0, replay_runs=3,
@@ -143,7 +147,7 @@ FULL = BenchSize(runs=15, ekf_steps=400, controller_steps=100, replay_duration=1
                  latency_duration=60.0)
 QUICK = BenchSize(runs=3, ekf_steps=30, controller_steps=5, replay_duration=4.0, replay_runs=1,
                   sim_runs=1, sim_duration=2.0, compare_samples=1, ros_duration=3.0,
-                  latency_duration=3.0)
+                  latency_duration=3.0, robot_starts=1, robot_duration=3.0)
 
 
 @dataclass
@@ -476,9 +480,17 @@ def bench_ros_graph(size: BenchSize) -> tuple[list, list]:
     return measure(size.ros_duration, size.latency_duration)
 
 
+def bench_robot_side(size: BenchSize) -> tuple[list, list]:
+    """Section 'Robot side': memory after imports and running, and start-up, of the Raspberry
+    Pi's executables nodes/plant_hw and nodes/imu against emulated devices
+    (diffbot.ros.bench_robot)."""
+    from diffbot.ros.bench_robot import bench_robot_side as measure
+    return measure(size.robot_starts, size.robot_duration)
+
+
 # --------------------------------------------------------------------------- report
 SECTIONS = (bench_ekf, bench_controllers, bench_replay, bench_closed_loop, bench_compare,
-            bench_ros_graph)
+            bench_ros_graph, bench_robot_side)
 
 
 def run_bench(size: BenchSize = FULL, folder: Path | None = None, progress=None) -> tuple[list, list, dict]:

@@ -213,20 +213,13 @@ def _save_calibration(chip) -> int:
 def _emulated_imu(imu_cfg, scratch: Path):
     """The configured chip on an emulated bus, fed by a still (then turning) level IMU; the
     BNO055's calibration file goes in ``scratch``, never over the real robot's."""
-    from diffbot.drivers.emulated import Bno055Model, EmulatedI2C, Mpu6050Model, SteadyImu
+    from diffbot.drivers.emulated import SteadyImu, emulated_imu
     source = SteadyImu(gyro_bias=(0.002, -0.001, 0.004))
-    bus = EmulatedI2C()
     if imu_cfg.type == 'bno055':
-        model = Bno055Model(source)
-        address = 0x28
         calib = str(scratch / 'bno055_calibration.json')
         imu_cfg = dataclasses.replace(imu_cfg, bno055=dataclasses.replace(imu_cfg.bno055,
                                                                            calibration_file=calib))
-    else:
-        model = Mpu6050Model(source)
-        address = 0x68
-    bus.attach(imu_cfg.address if imu_cfg.address is not None else address, model)
-    return imu_cfg, bus, source
+    return imu_cfg, emulated_imu(imu_cfg, source).bus, source
 
 
 # Emulated wheels for check-encoders and check-motors --------------------------------------------

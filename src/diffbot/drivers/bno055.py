@@ -24,7 +24,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from diffbot.drivers.config import Bno055Config
-from diffbot.drivers.imu import ImuReadError
+from diffbot.drivers.errors import ImuReadError
 from diffbot.types import ImuSample
 
 log = logging.getLogger(__name__)

@@ -1,4 +1,5 @@
-"""What the drivers raise when hardware is not there, and gpiozero's start-up wrapped to say why."""
+"""What the drivers raise when hardware is not there or answers nonsense, and gpiozero's start-up
+wrapped to say why."""
 from __future__ import annotations
 
 import warnings
@@ -9,6 +10,10 @@ T = TypeVar('T')
 
 class HardwareUnavailable(RuntimeError):
     """A device or bus is absent or is not what the configuration says; the message is one line."""
+
+
+class ImuReadError(OSError):
+    """A chip answered but its data were unusable (it was found reset and has been restarted)."""
 
 
 def build_gpio(build: Callable[[], T], what: str) -> T:

@@ -19,8 +19,9 @@ from typing import Callable, Optional, Protocol
 
 import numpy as np
 
+from diffbot.drivers import bno055, mpu6050
 from diffbot.drivers.config import ImuConfig
-from diffbot.drivers.errors import HardwareUnavailable
+from diffbot.drivers.errors import HardwareUnavailable, ImuReadError
 from diffbot.types import ImuSample
 
 log = logging.getLogger(__name__)
@@ -28,10 +29,6 @@ log = logging.getLogger(__name__)
 
 class BiasCalibrationError(RuntimeError):
     """The robot never stood still long enough to measure the gyro bias."""
-
-
-class ImuReadError(OSError):
-    """A chip answered but its data were unusable (it was found reset and has been restarted)."""
 
 
 class ImuChip(Protocol):
@@ -232,16 +229,16 @@ def open_imu(config: ImuConfig, bus=None, clock: Callable[[], float] = time.mono
     if bus is None:
         bus = open_i2c_bus(config.i2c_bus)
     if config.type == 'bno055':
-        from diffbot.drivers.bno055 import DEFAULT_ADDRESS, Bno055Chip
+        default = bno055.DEFAULT_ADDRESS
 
         def start(address):
-            return Bno055Chip(bus, address, config.bno055, sleep=sleep)
+            return bno055.Bno055Chip(bus, address, config.bno055, sleep=sleep)
     else:
-        from diffbot.drivers.mpu6050 import DEFAULT_ADDRESS, Mpu6050Chip
+        default = mpu6050.DEFAULT_ADDRESS
 
         def start(address):
-            return Mpu6050Chip(bus, address, config.mpu6050)
-    address = DEFAULT_ADDRESS if config.address is None else config.address
+            return mpu6050.Mpu6050Chip(bus, address, config.mpu6050)
+    address = default if config.address is None else config.address
     chip_name = config.type.upper()
     for attempt in range(1, config.open_attempts + 1):
         try:

@@ -16,7 +16,7 @@ from typing import Callable
 import numpy as np
 
 from diffbot.drivers.config import Mpu6050Config
-from diffbot.drivers.imu import ImuReadError
+from diffbot.drivers.errors import ImuReadError
 from diffbot.types import ImuSample
 
 DEFAULT_ADDRESS = 0x68

@@ -256,12 +256,14 @@ class NodeUsage:
     mean: float
 
 
-def sample_nodes(g: Graph, duration: float, interval: float = INTERVAL):
-    """Usage of each node of NODES and the rates of RATES over ``duration`` s of wall time,
-    sampled every ``interval`` s."""
-    pids = {name: g.pid(name) for _, name in NODES}
-    apis = {node: g.node_api(node) for node, _, _ in RATES}
-    sent0 = {(node, topic): messages_sent(apis[node], topic) for node, topic, _ in RATES}
+def sample_nodes(g: Graph, duration: float, interval: float = INTERVAL,
+                 nodes: tuple = tuple(name for _, name in NODES), rates: tuple = RATES):
+    """Usage of each of ``nodes`` (ROS names; default NODES') and the rates of ``rates``
+    (publisher node, topic, nominal Hz; default RATES) over ``duration`` s of wall time, sampled
+    every ``interval`` s."""
+    pids = {name: g.pid(name) for name in nodes}
+    apis = {node: g.node_api(node) for node, _, _ in rates}
+    sent0 = {(node, topic): messages_sent(apis[node], topic) for node, topic, _ in rates}
     usage = {name: NodeUsage(name, [], [], math.nan) for name in pids}
     wall0 = previous_wall = time.monotonic()
     cpu0 = {name: cpu_seconds(pid) for name, pid in pids.items()}
@@ -278,13 +280,13 @@ def sample_nodes(g: Graph, duration: float, interval: float = INTERVAL):
     elapsed = previous_wall - wall0
     for name in pids:
         usage[name].mean = 100.0 * (previous[name] - cpu0[name]) / elapsed
-    rates = {}
-    for node, topic, _ in RATES:
+    measured = {}
+    for node, topic, _ in rates:
         after = messages_sent(apis[node], topic)
         counts = [n - sent0[node, topic].get(c, 0) for c, n in after.items()]
-        rates[node, topic] = max(counts, default=0) / elapsed
+        measured[node, topic] = max(counts, default=0) / elapsed
     g.check_alive()
-    return usage, rates, elapsed
+    return usage, measured, elapsed
 
 
 def _node_figures(usage: dict, rates: dict, elapsed: float) -> tuple[list, list]:

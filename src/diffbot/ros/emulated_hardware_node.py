@@ -33,7 +33,6 @@ last line when the node ends; '' none).
 from __future__ import annotations
 
 import dataclasses
-import os
 import tempfile
 import threading
 import time
@@ -42,14 +41,12 @@ from typing import Callable, Optional
 
 import rospy
 
-from diffbot.drivers.bno055 import DEFAULT_ADDRESS as BNO055_ADDRESS
 from diffbot.drivers.config import HardwareConfig
-from diffbot.drivers.emulated import (Bno055Model, EmulatedI2C, KernelEncoderDevice, MotorPins,
-                                      Mpu6050Model, QuadratureSignal, SerialEncoderEmulator,
-                                      mock_pin_factory)
-from diffbot.drivers.mpu6050 import DEFAULT_ADDRESS as MPU6050_ADDRESS
+from diffbot.drivers.emulated import (KernelEncoderDevice, MotorPins, QuadratureSignal,
+                                      SerialEncoderEmulator, emulated_imu, mock_pin_factory)
 from diffbot.kinematics import RobotGeometry
 from diffbot.ros import params
+from diffbot.ros.emulated_imu_node import emulated_calibration
 from diffbot.ros.imu_node import ImuNode
 from diffbot.ros.plant_common import GroundTruthPublisher, load_hardware, run_hardware_node
 from diffbot.ros.plant_hw_node import PlantHwNode
@@ -114,16 +111,7 @@ class EmulatedRobot:
             self._quadrature = (QuadratureSignal(self.pin_factory, g.left_a, g.left_b),
                                 QuadratureSignal(self.pin_factory, g.right_a, g.right_b))
         self.hardware = dataclasses.replace(hardware, encoders=encoders)
-        imu_cfg = hardware.imu
-        self.bus = EmulatedI2C()
-        if imu_cfg.type == 'bno055':
-            self.chip = Bno055Model(self.imu_sample)
-            default = BNO055_ADDRESS
-        else:
-            self.chip = Mpu6050Model(self.imu_sample)
-            default = MPU6050_ADDRESS
-        self.imu_address = default if imu_cfg.address is None else imu_cfg.address
-        self.bus.attach(self.imu_address, self.chip)
+        self.bus, self.imu_address, self.chip = emulated_imu(hardware.imu, self.imu_sample)
         self._thread: Optional[threading.Thread] = None
         self._stop = threading.Event()
         self.offset = 0.0                 # wall time of simulated t = 0, set by start()
@@ -242,12 +230,7 @@ class EmulatedHardwareNode:
         seed = params.private('seed', -1, int)
         placement = params.choice('initial_pose', 'trajectory', ('trajectory', 'scenario'))
         start = load_trajectory().start_pose() if placement == 'trajectory' else scenario.initial_pose
-        ros_home = os.environ.get('ROS_HOME', os.path.expanduser('~/.ros'))
-        calibration_dir = Path(params.private('calibration_dir',
-                                              os.path.join(ros_home, 'diffbot', 'emulated'), str))
-        hardware = dataclasses.replace(hardware, imu=dataclasses.replace(
-            hardware.imu, bno055=dataclasses.replace(
-                hardware.imu.bno055, calibration_file=str(calibration_dir / 'bno055_calibration.json'))))
+        hardware = emulated_calibration(hardware)
         trace_path = params.private('motor_trace', '', str)
         self._scratch = tempfile.TemporaryDirectory(prefix='diffbot-emulated-')
         self.trace = MotorTrace(trace_path, lambda: self.robot.offset) if trace_path else None

@@ -3,7 +3,8 @@
 The drivers run unchanged against these; only what they are handed differs:
 
 - IMU: ``bus = EmulatedI2C(); bus.attach(0x28, Bno055Model(source))`` (or ``Mpu6050Model`` at
-  0x68), then ``open_imu(config, bus=bus)``. ``source`` is any callable returning the current
+  0x68; ``emulated_imu(config, source)`` does this for the configured chip and address), then
+  ``open_imu(config, bus=bus)``. ``source`` is any callable returning the current
   ImuSample in imu_link (the simulator's IMU model, with its noise, bias and mount; or
   ``sources.SteadyImu``).
 - Encoders, kernel backend: ``KernelEncoderDevice(path)``; call ``write(left, right)`` with the
@@ -19,10 +20,11 @@ The drivers run unchanged against these; only what they are handed differs:
 from diffbot.drivers.emulated.bno055 import Bno055Model
 from diffbot.drivers.emulated.encoders import KernelEncoderDevice, QuadratureSignal, SerialEncoderEmulator
 from diffbot.drivers.emulated.i2c import EmulatedI2C, RegisterDevice
+from diffbot.drivers.emulated.imu import EmulatedImu, emulated_imu
 from diffbot.drivers.emulated.motors import MotorPins, mock_pin_factory
 from diffbot.drivers.emulated.mpu6050 import Mpu6050Model
 from diffbot.drivers.emulated.sources import SteadyImu
 
-__all__ = ['Bno055Model', 'EmulatedI2C', 'KernelEncoderDevice', 'MotorPins', 'Mpu6050Model',
-           'QuadratureSignal', 'RegisterDevice', 'SerialEncoderEmulator', 'SteadyImu',
-           'mock_pin_factory']
+__all__ = ['Bno055Model', 'EmulatedI2C', 'EmulatedImu', 'KernelEncoderDevice', 'MotorPins',
+           'Mpu6050Model', 'QuadratureSignal', 'RegisterDevice', 'SerialEncoderEmulator', 'SteadyImu',
+           'emulated_imu', 'mock_pin_factory']
