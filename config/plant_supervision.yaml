@@ -1,8 +1,11 @@
-# The plant's supervision (diffbot.ros.plant_common.PlantSupervisionConfig): who may drive, stall
+# The plant's supervision (diffbot.plant.config.PlantSupervisionConfig): who may drive, stall
 # and encoder watch, the robot side's /diagnostics. Loaded into /diffbot/plant_supervision.
 allow_list:
   publishers: []          # resolved node names whose /cmd_vel is obeyed; empty: any node
   compete_window: 0.5     # s; two allowed publishers within it compete: commands refused, robot stops
+  takeover_window: 1.0    # s; a pause this long ends a run. Within a run a name's cmd_vel arriving
+                          # from another address (a node started under that name) holds the robot
+                          # still until cmd_vel pauses this long (README, "Who may drive the robot")
 stall:
   min_command: 150.0      # driver units of +-480 (1.9 V)
   min_travel: 0.003       # m a driven wheel must roll within `time`

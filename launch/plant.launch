@@ -16,7 +16,7 @@
                  launch file instead (another robot's hardware; it gets this file's arguments).
      Both publish robot_state_publisher's TF of the wheels from /joint_states and the URDF.
 
-     Who may drive (/diffbot/plant_supervision, diffbot.ros.plant_common): allowed_publishers:=
+     Who may drive (/diffbot/plant_supervision, diffbot.plant.gate): allowed_publishers:=
      comma-separated node names whose /cmd_vel the plant obeys, e.g. /robot_controller/lqr_DR
      (empty: any node); commands from others are ignored and reported on /diagnostics, and while
      two publishers compete the robot is stopped. See README.md, "Who may drive the robot".

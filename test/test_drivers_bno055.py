@@ -16,7 +16,8 @@ from diffbot.drivers.config import Bno055Config, ImuConfig
 from diffbot.drivers.emulated import bno055 as regs
 from diffbot.drivers.emulated.bno055 import Bno055Model
 from diffbot.drivers.emulated.i2c import EmulatedI2C
-from diffbot.drivers.imu import ImuReader, ImuReadError
+from diffbot.drivers.errors import ImuReadError
+from diffbot.drivers.imu import ImuReader
 from diffbot.types import ImuSample
 
 #: Register resolutions: gyro 1/16 deg/s, acceleration 0.01 m/s^2, quaternion 2^-14.

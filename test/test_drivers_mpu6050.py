@@ -13,7 +13,7 @@ from diffbot.drivers.config import Mpu6050Config
 from diffbot.drivers.emulated import mpu6050 as regs
 from diffbot.drivers.emulated.i2c import EmulatedI2C
 from diffbot.drivers.emulated.mpu6050 import ACCEL_SENSITIVITY, GYRO_SENSITIVITY, Mpu6050Model
-from diffbot.drivers.imu import ImuReadError
+from diffbot.drivers.errors import ImuReadError
 from diffbot.drivers.mpu6050 import AWAKE_CHECK_PERIOD, Mpu6050Chip
 from diffbot.types import ImuSample
 

@@ -1,4 +1,5 @@
-"""Messages <-> core types: names by joint, REP-145 absent markers, 6x6 covariance layout, frames."""
+"""Messages <-> core types, both sides (diffbot.ros.plant_convert and diffbot.ros.convert, often
+in one round trip): names by joint, REP-145 absent markers, 6x6 covariance layout, frames."""
 import io
 import math
 
@@ -11,7 +12,7 @@ from sensor_msgs.msg import Imu, JointState
 
 from diffbot import bag_decode
 from diffbot.estimation.compiled_pipeline import imu_row
-from diffbot.ros import convert
+from diffbot.ros import convert, plant_convert
 from diffbot.trajectory import Trajectory, TrackingError
 from diffbot.types import BodyTwist, Estimate, GroundTruth, ImuRates, ImuSample, Pose2D, WheelAngles
 
@@ -50,7 +51,7 @@ def test_joint_state_with_fewer_positions_than_names_is_rejected():
 
 def test_joint_state_round_trip_keeps_angles_rates_and_stamp():
     angles = WheelAngles(3.25, -0.5, 0.75)
-    msg = convert.joint_state_from_wheels(angles, (-1.0, 1.5))
+    msg = plant_convert.joint_state_from_wheels(angles, (-1.0, 1.5))
     assert list(msg.velocity) == [-1.0, 1.5]
     back = convert.wheel_angles_from_joint_state(msg)
     assert (back.left, back.right) == (angles.left, angles.right)
@@ -59,7 +60,7 @@ def test_joint_state_round_trip_keeps_angles_rates_and_stamp():
 
 def test_imu_without_orientation_is_marked_absent_and_read_back_as_none():
     sample = ImuSample(2.0, np.array([0.0, 0.0, -0.3]), np.diag([1e-4, 1e-4, 4e-6]))
-    msg = convert.imu_msg_from_sample(sample, 'imu_link')
+    msg = plant_convert.imu_msg_from_sample(sample, 'imu_link')
     assert msg.orientation_covariance[0] == -1.0
     assert msg.linear_acceleration_covariance[0] == -1.0
     assert msg.header.frame_id == 'imu_link'
@@ -91,11 +92,11 @@ def test_imu_marking_angular_velocity_absent_is_rejected():
 def test_twist_carries_v_and_omega_and_passes_nan_on():
     msg = Twist()
     msg.linear.x, msg.angular.z = 0.2, -0.4
-    cmd = convert.body_twist_from_twist(msg, 7.0)
+    cmd = plant_convert.body_twist_from_twist(msg, 7.0)
     assert (cmd.stamp, cmd.v, cmd.omega) == (7.0, 0.2, -0.4)
     msg.linear.x = float('nan')
-    assert math.isnan(convert.body_twist_from_twist(msg, 7.0).v)
-    back = convert.twist_from_body_twist(BodyTwist(0.0, 0.1, 0.3))
+    assert math.isnan(plant_convert.body_twist_from_twist(msg, 7.0).v)
+    back = plant_convert.twist_from_body_twist(BodyTwist(0.0, 0.1, 0.3))
     assert (back.linear.x, back.angular.z, back.linear.y) == (0.1, 0.3, 0.0)
 
 
@@ -150,17 +151,17 @@ def test_odometry_with_nan_pose_is_rejected():
 
 def test_ground_truth_odometry_is_in_its_own_child_frame():
     truth = GroundTruth(3.0, Pose2D(1.0, 2.0, -0.5), v=0.2, omega=0.1)
-    msg = convert.odometry_from_ground_truth(truth, 'odom', 'base_link_truth')
+    msg = plant_convert.odometry_from_ground_truth(truth, 'odom', 'base_link_truth')
     assert msg.child_frame_id == 'base_link_truth'
-    assert convert.quaternion_to_yaw(msg.pose.pose.orientation) == pytest.approx(-0.5)
+    assert plant_convert.quaternion_to_yaw(msg.pose.pose.orientation) == pytest.approx(-0.5)
     assert (msg.twist.twist.linear.x, msg.twist.twist.angular.z) == (0.2, 0.1)
 
 
 def test_transform_carries_the_planar_pose():
-    tf = convert.transform_from_pose(4.0, Pose2D(0.5, -0.25, 1.0), 'odom', 'base_link')
+    tf = plant_convert.transform_from_pose(4.0, Pose2D(0.5, -0.25, 1.0), 'odom', 'base_link')
     assert (tf.header.frame_id, tf.child_frame_id) == ('odom', 'base_link')
     assert (tf.transform.translation.x, tf.transform.translation.y) == (0.5, -0.25)
-    assert convert.quaternion_to_yaw(tf.transform.rotation) == pytest.approx(1.0)
+    assert plant_convert.quaternion_to_yaw(tf.transform.rotation) == pytest.approx(1.0)
 
 
 def test_path_follows_the_sampled_trajectory():
@@ -172,7 +173,7 @@ def test_path_follows_the_sampled_trajectory():
     first, last = path.poses[0].pose, path.poses[-1].pose
     assert (first.position.x, first.position.y) == pytest.approx((0.0, 0.0), abs=1e-9)
     assert (last.position.x, last.position.y) == pytest.approx((1.0, 0.0), abs=1e-6)
-    assert convert.quaternion_to_yaw(first.orientation) == pytest.approx(trajectory.start_pose().theta)
+    assert plant_convert.quaternion_to_yaw(first.orientation) == pytest.approx(trajectory.start_pose().theta)
 
 
 def test_tracking_error_components():
@@ -182,7 +183,7 @@ def test_tracking_error_components():
 
 def test_negative_time_cannot_become_a_stamp():
     with pytest.raises(ValueError, match='not negative'):
-        convert.sec_to_stamp(-1.0)
+        plant_convert.sec_to_stamp(-1.0)
 
 
 # ----------------------------------------------------------------------------- from bytes
@@ -199,13 +200,13 @@ def imu_messages():
     full = ImuSample(1700000000.123456789, rng.normal(size=3), np.diag(rng.uniform(1e-5, 1e-3, 3)),
                      np.array([0.0, 0.0, math.sin(0.2), math.cos(0.2)]), np.diag([1e-3, 1e-3, 2e-3]),
                      rng.normal(size=3))
-    yield convert.imu_msg_from_sample(full, 'imu_link')
-    yield convert.imu_msg_from_sample(ImuSample(2.5, np.array([0.0, 0.0, -0.3])), 'a_much_longer_frame')
-    msg = convert.imu_msg_from_sample(full)
+    yield plant_convert.imu_msg_from_sample(full, 'imu_link')
+    yield plant_convert.imu_msg_from_sample(ImuSample(2.5, np.array([0.0, 0.0, -0.3])), 'a_much_longer_frame')
+    msg = plant_convert.imu_msg_from_sample(full)
     msg.orientation_covariance = [0.0] * 9
     msg.angular_velocity.y = float('nan')
     yield msg
-    msg = convert.imu_msg_from_sample(full)
+    msg = plant_convert.imu_msg_from_sample(full)
     msg.orientation.x = msg.orientation.y = msg.orientation.z = msg.orientation.w = 0.0
     yield msg
 

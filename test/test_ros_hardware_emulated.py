@@ -39,7 +39,7 @@ from diffbot.drivers.motors import DRV8835Motors
 from diffbot.kinematics import RobotGeometry, TickUnwrapper
 from diffbot.ros.emulated_hardware_node import EmulatedRobot
 from diffbot.ros.launcher import Process, RosLaunch
-from diffbot.ros.plant_common import EncoderWatchConfig, StallConfig
+from diffbot.plant.config import EncoderWatchConfig, StallConfig
 from diffbot.sim.disturbances import SensorDropout
 from diffbot.sim.scenario import load_scenario
 from diffbot.trajectory import load_trajectory

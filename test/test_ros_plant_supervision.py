@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from diffbot.ros.launcher import Process, RosLaunch
-from diffbot.ros.plant_common import AllowListConfig, StallConfig
+from diffbot.plant.config import AllowListConfig, StallConfig
 from diffbot.wheel_loop import WheelLoopConfig
 from rosgraph_helpers import ros_environment, ros_graph
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from diffbot.drivers import bno055, mpu6050
 from diffbot.drivers.config import ImuConfig
-from diffbot.drivers.errors import HardwareUnavailable, ImuReadError
+from diffbot.drivers.errors import HardwareUnavailable
 from diffbot.types import ImuSample
 
 log = logging.getLogger(__name__)

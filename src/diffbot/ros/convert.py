@@ -1,4 +1,7 @@
-"""Messages <-> core types, in one place.
+"""Messages <-> core types on the controller's side: sensor messages into readings, estimates,
+paths and the tracking error. The plant side's conversions (what the robot publishes and takes,
+stamps, planar rotations) are diffbot.ros.plant_convert; those the controller side's nodes use
+too are imported here from there, so that ``convert.X`` finds them.
 
 Frames and conventions (REP-103, REP-105, REP-145):
 - Estimates are nav_msgs/Odometry with the pose in ``odom`` and the twist in ``base_link``
@@ -25,19 +28,19 @@ import math
 from typing import NamedTuple, Optional, Sequence
 
 import numpy as np
-import rospy
-from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, TransformStamped, Twist, Vector3Stamped
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
 from sensor_msgs.msg import Imu, JointState
 
 from diffbot import bag_decode
-from diffbot.bagio import yaw_from_quaternion
+from diffbot.quaternion import yaw_from_quaternion
+from diffbot.ros.plant_convert import (LEFT_WHEEL_JOINT, RIGHT_WHEEL_JOINT, fill_odometry_pose,
+                                       pose_stamped, sec_to_stamp, stamp_to_sec)
+# used by the controller side's nodes as convert.X (defined in plant_convert):
+from diffbot.ros.plant_convert import body_twist_from_twist, transform_from_pose, twist_from_body_twist
 from diffbot.trajectory import ReferencePoint, ReferenceSamples, TrackingError
-from diffbot.types import (NO_RATE_COVARIANCE, BodyTwist, Estimate, GroundTruth, ImuRates, ImuSample, Pose2D,
+from diffbot.types import (NO_RATE_COVARIANCE, BodyTwist, Estimate, ImuRates, ImuSample, Pose2D,
                            WheelAngles)
-
-LEFT_WHEEL_JOINT = 'left_wheel_joint'
-RIGHT_WHEEL_JOINT = 'right_wheel_joint'
 
 #: Indices of x, y and yaw in a 6x6 pose covariance; of vx and wz in a twist covariance.
 POSE_INDICES = (0, 1, 5)
@@ -54,29 +57,6 @@ class RejectedMessage(ValueError):
         super().__init__(f'{reason}: {detail}')
         self.reason = reason
         self.detail = detail
-
-
-# ----------------------------------------------------------------------------- time and angles
-def stamp_to_sec(stamp) -> float:
-    """rospy.Time (or Duration) -> float seconds."""
-    return stamp.secs + stamp.nsecs * 1e-9
-
-
-def sec_to_stamp(t: float) -> rospy.Time:
-    """Float seconds -> rospy.Time; rejects negative or non-finite times."""
-    if not (math.isfinite(t) and t >= 0.0):
-        raise ValueError(f'a ROS time must be finite and not negative, got {t!r}')
-    return rospy.Time.from_sec(t)
-
-
-def yaw_to_quaternion(theta: float) -> tuple[float, float, float, float]:
-    """(x, y, z, w) of a rotation by theta (rad) about z."""
-    return 0.0, 0.0, math.sin(0.5 * theta), math.cos(0.5 * theta)
-
-
-def quaternion_to_yaw(q) -> float:
-    """Heading (rad, about z) of a geometry_msgs/Quaternion."""
-    return yaw_from_quaternion(q.x, q.y, q.z, q.w)
 
 
 # ----------------------------------------------------------------------------- wheels
@@ -121,29 +101,12 @@ def _deserialize(data_class, raw: bytes):
                                            f'read ({type(exc).__name__}: {exc})') from None
 
 
-def joint_state_from_wheels(angles: WheelAngles,
-                            velocities: Optional[tuple[float, float]] = None) -> JointState:
-    """WheelAngles (rad) and optional wheel rates (left, right; rad/s) -> sensor_msgs/JointState."""
-    msg = JointState()
-    msg.header.stamp = sec_to_stamp(angles.stamp)
-    msg.name = [LEFT_WHEEL_JOINT, RIGHT_WHEEL_JOINT]
-    msg.position = [angles.left, angles.right]
-    msg.velocity = list(velocities) if velocities is not None else []
-    return msg
-
-
 # ----------------------------------------------------------------------------- IMU
 def _cov3_from_msg(values: Sequence[float]) -> Optional[np.ndarray]:
     """A REP-145 3x3 covariance, or None when marked absent (-1) or unknown (all zero)."""
     if values[0] == -1.0 or not any(values):
         return None
     return np.array(values, dtype=float).reshape(3, 3)
-
-
-def _cov3_to_msg(cov: Optional[np.ndarray], absent: bool = False) -> list:
-    if absent:
-        return [-1.0] + [0.0] * 8
-    return [0.0] * 9 if cov is None else [float(c) for c in np.asarray(cov, dtype=float).reshape(9)]
 
 
 def imu_sample_from_msg(msg: Imu) -> ImuSample:
@@ -213,38 +176,7 @@ def imu_from_bytes(raw: bytes, md5sum: str, rates_only: bool = False) -> ImuMess
     return ImuMessage(sample, frame_id, f[13:16] + f[25:28] + f[0:4])
 
 
-def imu_msg_from_sample(sample: ImuSample, frame_id: str = 'imu_link') -> Imu:
-    """ImuSample -> sensor_msgs/Imu (REP-145: absent orientation and acceleration marked -1)."""
-    msg = Imu()
-    msg.header.stamp = sec_to_stamp(sample.stamp)
-    msg.header.frame_id = frame_id
-    w = sample.angular_velocity
-    msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z = (float(v) for v in w)
-    msg.angular_velocity_covariance = _cov3_to_msg(sample.angular_velocity_cov)
-    if sample.orientation is None:
-        msg.orientation_covariance = _cov3_to_msg(None, absent=True)
-    else:
-        o = msg.orientation
-        o.x, o.y, o.z, o.w = (float(v) for v in sample.orientation)
-        msg.orientation_covariance = _cov3_to_msg(sample.orientation_cov)
-    if sample.linear_acceleration is None:
-        msg.linear_acceleration_covariance = _cov3_to_msg(None, absent=True)
-    else:
-        a = msg.linear_acceleration
-        a.x, a.y, a.z = (float(v) for v in sample.linear_acceleration)
-    return msg
-
-
-# ----------------------------------------------------------------------------- commands
-def body_twist_from_twist(msg: Twist, stamp: float) -> BodyTwist:
-    """geometry_msgs/Twist (cmd_vel, unstamped) -> BodyTwist stamped with the receiver's ``stamp``.
-
-    Only linear.x (m/s) and angular.z (rad/s) mean anything to a differential drive; values are
-    passed as they are (NaN included), for the receiver to judge.
-    """
-    return BodyTwist(stamp, float(msg.linear.x), float(msg.angular.z))
-
-
+# ----------------------------------------------------------------------------- odometry
 def body_twist_from_odometry(msg: Odometry) -> BodyTwist:
     """nav_msgs/Odometry (another base's wheel odometry) -> its twist: forward speed (m/s), yaw
     rate (rad/s) and their covariance (entries x,x / x,yaw / yaw,yaw of the 6x6), at its stamp."""
@@ -264,14 +196,6 @@ def pose_with_covariance_from_estimate(est: Estimate, frame_id: str,
     return msg
 
 
-def twist_from_body_twist(cmd: BodyTwist) -> Twist:
-    msg = Twist()
-    msg.linear.x = float(cmd.v)
-    msg.angular.z = float(cmd.omega)
-    return msg
-
-
-# ----------------------------------------------------------------------------- odometry
 def _planar_covariance(small: np.ndarray, indices: Sequence[int], planar_variance: float) -> list:
     """A 6x6 covariance, row-major: ``small`` (made symmetric) at rows and columns ``indices``,
     ``planar_variance`` on the rest of the diagonal, zero elsewhere."""
@@ -294,32 +218,10 @@ def odometry_from_estimate(est: Estimate, frame_id: str = 'odom', child_frame_id
     msg.header.stamp = sec_to_stamp(est.stamp)
     msg.header.frame_id = frame_id
     msg.child_frame_id = child_frame_id
-    _fill_pose(msg, Pose2D(est.x, est.y, est.theta), est.v, est.omega)
+    fill_odometry_pose(msg, Pose2D(est.x, est.y, est.theta), est.v, est.omega)
     msg.pose.covariance = _planar_covariance(est.pose_cov, POSE_INDICES, planar_variance)
     msg.twist.covariance = _planar_covariance(est.twist_cov, TWIST_INDICES, planar_variance)
     return msg
-
-
-def odometry_from_ground_truth(truth: GroundTruth, frame_id: str = 'odom',
-                               child_frame_id: str = 'base_link_truth') -> Odometry:
-    """GroundTruth -> nav_msgs/Odometry with zero covariance (the truth is exact)."""
-    msg = Odometry()
-    msg.header.stamp = sec_to_stamp(truth.stamp)
-    msg.header.frame_id = frame_id
-    msg.child_frame_id = child_frame_id
-    v = truth.v if math.isfinite(truth.v) else 0.0
-    omega = truth.omega if math.isfinite(truth.omega) else 0.0
-    _fill_pose(msg, truth.pose, v, omega)
-    return msg
-
-
-def _fill_pose(msg: Odometry, pose: Pose2D, v: float, omega: float) -> None:
-    p = msg.pose.pose
-    p.position.x, p.position.y, p.position.z = float(pose.x), float(pose.y), 0.0
-    q = p.orientation
-    q.x, q.y, q.z, q.w = yaw_to_quaternion(pose.theta)
-    msg.twist.twist.linear.x = float(v)
-    msg.twist.twist.angular.z = float(omega)
 
 
 def estimate_from_odometry(msg: Odometry, source: str = '') -> Estimate:
@@ -363,30 +265,7 @@ def _planar_block(cov6: Sequence[float], indices: Sequence[int]) -> np.ndarray:
     return np.array([[cov6[6 * i + j] for j in indices] for i in indices], dtype=float)
 
 
-def transform_from_pose(stamp: float, pose: Pose2D, frame_id: str, child_frame_id: str
-                        ) -> TransformStamped:
-    """A planar pose as the TF transform frame_id -> child_frame_id."""
-    tf = TransformStamped()
-    tf.header.stamp = sec_to_stamp(stamp)
-    tf.header.frame_id = frame_id
-    tf.child_frame_id = child_frame_id
-    tf.transform.translation.x, tf.transform.translation.y = float(pose.x), float(pose.y)
-    r = tf.transform.rotation
-    r.x, r.y, r.z, r.w = yaw_to_quaternion(pose.theta)
-    return tf
-
-
 # ----------------------------------------------------------------------------- paths
-def pose_stamped(stamp: float, pose: Pose2D, frame_id: str) -> PoseStamped:
-    msg = PoseStamped()
-    msg.header.stamp = sec_to_stamp(stamp)
-    msg.header.frame_id = frame_id
-    msg.pose.position.x, msg.pose.position.y = float(pose.x), float(pose.y)
-    q = msg.pose.orientation
-    q.x, q.y, q.z, q.w = yaw_to_quaternion(pose.theta)
-    return msg
-
-
 def path_from_samples(samples: ReferenceSamples, stamp: float, frame_id: str = 'odom') -> Path:
     """A sampled trajectory -> nav_msgs/Path (each pose facing along the path)."""
     msg = Path()

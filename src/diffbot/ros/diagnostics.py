@@ -31,7 +31,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from diffbot.config import from_mapping
 from diffbot.diagnostics import DiagnosticsConfig, Health, Level
-from diffbot.ros import convert, params
+from diffbot.ros import params
+from diffbot.ros.plant_convert import sec_to_stamp
 from diffbot.ros.watchdog import SubscriberWatchdog, publisher
 
 #: Where the configuration is read from on the parameter server (keys as DiagnosticsConfig).
@@ -54,10 +55,12 @@ def load_config() -> DiagnosticsConfig:
                         f'{params.NAMESPACE}/{PARAM_SECTION}')
 
 
-def status_msg(health: Health, node: str, hardware_id: str = '') -> DiagnosticStatus:
+def status_msg(health: Health, node: str = '', hardware_id: str = '') -> DiagnosticStatus:
+    """A Health as a DiagnosticStatus named ``<node>: <health.name>`` (the Health's name alone
+    when ``node`` is empty)."""
     status = DiagnosticStatus()
     status.level = int(health.level)
-    status.name = f'{node}: {health.name}'
+    status.name = f'{node}: {health.name}' if node else health.name
     status.message = health.message
     status.hardware_id = hardware_id
     status.values = [KeyValue(key=k, value=v) for k, v in health.values]
@@ -87,7 +90,7 @@ class DiagnosticsPublisher:
             self._levels = levels
             self._next = wall + self.period
         msg = DiagnosticArray()
-        msg.header.stamp = convert.sec_to_stamp(max(stamp, 0.0))
+        msg.header.stamp = sec_to_stamp(max(stamp, 0.0))
         msg.status = [status_msg(h, self.node, self.hardware_id) for h in healths]
         self.pub.publish(msg)
         return True

@@ -48,7 +48,8 @@ from diffbot.kinematics import RobotGeometry
 from diffbot.ros import params
 from diffbot.ros.emulated_imu_node import emulated_calibration
 from diffbot.ros.imu_node import ImuNode
-from diffbot.ros.plant_common import GroundTruthPublisher, load_hardware, run_hardware_node
+from diffbot.ros.ground_truth import GroundTruthPublisher
+from diffbot.ros.plant_common import load_hardware, run_hardware_node
 from diffbot.ros.plant_hw_node import PlantHwNode
 from diffbot.ros.trajectory_node import load_trajectory
 from diffbot.sim.scenario import Scenario, load_scenario

@@ -36,15 +36,17 @@ import rospy
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import Imu
 
+from diffbot.diagnostics import Health
 from diffbot.drivers.bno055 import CalibrationFileError, load_offsets
 from diffbot.drivers.config import ImuConfig
 from diffbot.drivers.imu import open_imu
 from diffbot.kinematics import RobotGeometry
-from diffbot.ros import convert, params
+from diffbot.plant.health import DiagnosticsSchedule, calibration_health, imu_monitor
+from diffbot.ros import params
+from diffbot.ros.diagnostics import status_msg
 from diffbot.ros.outbox import Outbox
-from diffbot.ros.plant_common import (OK, WARN, DiagnosticsSchedule, diagnostic_status,
-                                      imu_monitor, load_hardware, load_supervision,
-                                      run_hardware_node)
+from diffbot.ros.plant_common import load_hardware, load_supervision, run_hardware_node
+from diffbot.ros.plant_convert import imu_msg_from_sample, sec_to_stamp
 from diffbot.ros.watchdog import publisher
 
 BNO055_FUSION_RANGE_DPS = 2000     # deg/s: the gyro range the BNO055's fusion modes set
@@ -133,7 +135,7 @@ class ImuNode:
                 w = tuple(sample.angular_velocity)
                 accel = () if sample.linear_acceleration is None else tuple(sample.linear_acceleration)
                 self.monitor.reading(now, sample.stamp, w + accel, ranged=w)
-                msg = convert.imu_msg_from_sample(sample, self.frame)
+                msg = imu_msg_from_sample(sample, self.frame)
                 msg.linear_acceleration_covariance = self._acc_cov
                 self.outbox.put(self.pub, msg)
             else:
@@ -159,16 +161,13 @@ class ImuNode:
             self.reader.stats.i2c_errors += 1
 
     # -------------------------------------------------------------------- diagnostics
-    def status(self, now: float):
-        health = self.monitor.health(now)
-        level, message = int(health.level), health.message
+    def status(self, now: float) -> Health:
+        """The IMU's health ('diffbot imu: <chip>'): its stream (rate, age, frozen or clipped
+        samples), the BNO055's calibration, and the reader's and outbox's counters."""
+        health = calibration_health(self.monitor.health(now), self.chip.name, self.calibration,
+                                    self.config.bno055.mode)
         stats = self.reader.stats
         calibration = self.calibration
-        if level == OK and calibration is not None and not calibration.complete_for(self.config.bno055.mode):
-            level = WARN
-            message = (f'{self.chip.name} not fully calibrated ({calibration}): hold it still '
-                       f'(gyro), turn it through six orientations (accel), move it in a figure '
-                       f'eight (mag); see docs/hardware.md')
         values = dict(health.values)
         values.update({'i2c_errors': stats.i2c_errors, 'failed_reads': stats.failed_reads,
                        'bias_rejections': stats.bias_rejections,
@@ -181,15 +180,15 @@ class ImuNode:
         if self.calibration_file:
             values.update({'calibration_file': self.calibration_file,
                            'calibration_restored': 'true' if self.restored else 'false'})
-        return diagnostic_status(f'diffbot imu: {self.chip.name}', level, message,
-                                 self.hardware_id, values)
+        return Health(f'diffbot imu: {self.chip.name}', health.level, health.message,
+                      tuple((k, str(v)) for k, v in values.items()))
 
     def _publish_diagnostics(self, now: float, force: bool = False) -> None:
-        status = self.status(now)
-        if self.schedule.due(now, (status.level,)) or force:
+        health = self.status(now)
+        if self.schedule.due(now, (health.level,)) or force:
             msg = DiagnosticArray()
-            msg.header.stamp = convert.sec_to_stamp(now)
-            msg.status = [status]
+            msg.header.stamp = sec_to_stamp(now)
+            msg.status = [status_msg(health, hardware_id=self.hardware_id)]
             self.outbox.put(self.diag_pub, msg)
 
     # -------------------------------------------------------------------- shutdown

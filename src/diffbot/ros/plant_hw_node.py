@@ -1,16 +1,15 @@
 """The plant node on the robot's hardware: wheel encoders and the DRV8835 behind the wheel-speed loops.
 
   subscribes  cmd_vel       geometry_msgs/Twist, from allowed publishers only, through the command
-                            guard (diffbot.ros.plant_common, diffbot.safety)
+                            guard (diffbot.plant.supervisor, diffbot.safety)
   publishes   joint_states  sensor_msgs/JointState, left_wheel_joint / right_wheel_joint: wheel
                             angles (rad) and rates (rad/s), stamped when the encoders were read
               /diagnostics  command guard, cmd_vel publishers, wheels (stalls), encoders
 
 One loop at wheel_loop.rate (100 Hz, as on the original robot), on ROS time (the wall clock; the
-hardware plant refuses use_sim_time): read the encoders (``diffbot.drivers.open_encoders``),
-unwrap the raw counts and reject glitches (``TickUnwrapper``, ``WheelMotionTracker``), measure
-each wheel's ground speed from the count difference, take the setpoint, and drive each motor
-through its ``WheelSpeedLoop`` into ``DRV8835Motors``.
+hardware plant refuses use_sim_time): read the encoders and measure each wheel's ground speed
+(``diffbot.plant.drive.WheelDrive``), take the supervisor's setpoint, and drive each motor
+through its wheel-speed loop into ``DRV8835Motors``.
 
 The motors are stopped (enable low: the DRV8835 brakes) and the loops reset whenever the setpoint
 is a stop, a wheel stalled, or the encoders are lost; and however the process ends: on shutdown
@@ -36,99 +35,19 @@ from sensor_msgs.msg import JointState
 
 from diffbot.config import ConfigError
 from diffbot.drivers.config import HardwareConfig
-from diffbot.drivers.encoders import EncoderError, EncoderReader, open_encoders
+from diffbot.drivers.encoders import open_encoders
 from diffbot.drivers.motors import DRV8835Motors
-from diffbot.kinematics import RobotGeometry, TickUnwrapper, WheelMotionTracker
-from diffbot.ros import convert, params
-from diffbot.ros.plant_common import (PlantRos, PlantSupervisor, load_hardware, load_supervision,
-                                      run_hardware_node)
+from diffbot.kinematics import RobotGeometry
+from diffbot.plant.drive import WheelDrive
+from diffbot.plant.supervisor import PlantSupervisor
+from diffbot.ros import params
+from diffbot.ros.plant_common import PlantRos, load_hardware, load_supervision, run_hardware_node
+from diffbot.ros.plant_convert import joint_state_from_wheels
 from diffbot.ros.watchdog import publisher
-from diffbot.types import WheelAngles
-from diffbot.wheel_loop import WheelLoopConfig, WheelSpeedLoop, load_wheel_loop_config
+from diffbot.wheel_loop import WheelLoopConfig, load_wheel_loop_config
 
 JOIN_TIMEOUT = 0.5          # s of wall time the shutdown waits for the loop's last tick
 SHUTDOWN_FLUSH = 0.2        # s of wall time for the last diagnostics to go out
-
-
-class WheelDrive:
-    """Encoders -> wheel angles and ground speeds -> one WheelSpeedLoop per wheel -> the motors.
-
-    encoders: an EncoderReader (raw counts). motors: DRV8835Motors (commands +-480, forward
-    positive). geometry: RobotGeometry (signs, counts, wrap-around, glitch limit). loop: the
-    wheel loop's gains and rate. Any exception raised through ``read`` or ``drive`` stops the
-    motors before it propagates. No ROS, no clock of its own: ``drive`` is given the time.
-    """
-
-    def __init__(self, encoders: EncoderReader, motors: DRV8835Motors, geometry: RobotGeometry,
-                 loop: WheelLoopConfig):
-        self.encoders = encoders
-        self.motors = motors
-        self.geometry = geometry
-        self.period = 1.0 / loop.rate
-        self.unwrapper = TickUnwrapper(geometry)
-        self.tracker = WheelMotionTracker(geometry)
-        self.loops = (WheelSpeedLoop(loop), WheelSpeedLoop(loop))
-        self.angles: Optional[WheelAngles] = None
-        self.speeds = (0.0, 0.0)           # m/s, from the last accepted encoder motion
-        self.commands = (0.0, 0.0)         # driver units, as applied
-        self.read_errors = 0
-        self.last_error = ''
-        self._driven_at: Optional[float] = None
-
-    def read(self) -> Optional[WheelAngles]:
-        """Both wheels' angles now (rad, forward positive), or None when the encoders gave no
-        reading this time (EncoderError: counted in read_errors, the reader stays usable)."""
-        try:
-            ticks = self.encoders.read()
-        except EncoderError as exc:
-            self.read_errors += 1
-            self.last_error = str(exc)
-            return None
-        except BaseException:
-            self.cut()
-            raise
-        angles = self.unwrapper.update(ticks)
-        motion = self.tracker.update(angles)
-        if motion is not None:
-            self.speeds = (motion.v_left, motion.v_right)
-        self.angles = angles
-        return angles
-
-    def drive(self, v_left: float, v_right: float, now: float) -> tuple[float, float]:
-        """One tick of both wheel loops towards the target ground speeds (m/s) at time now (s);
-        returns the motor commands applied."""
-        dt = self.period if self._driven_at is None else now - self._driven_at
-        if not 0.0 < dt < 10.0 * self.period:    # first tick after a stop, or a clock step
-            dt = self.period
-        self._driven_at = now
-        try:
-            left = self.loops[0].update(v_left, self.speeds[0], dt)
-            right = self.loops[1].update(v_right, self.speeds[1], dt)
-            self.commands = self.motors.command(left, right)
-        except BaseException:
-            self.cut()
-            raise
-        return self.commands
-
-    def cut(self) -> None:
-        """Motors off (enable low, the DRV8835 brakes), loops reset."""
-        try:
-            self.motors.stop()
-        finally:
-            for loop in self.loops:
-                loop.reset()
-            self.commands = (0.0, 0.0)
-            self._driven_at = None
-
-    def close(self) -> None:
-        """Stop the motors, release their pins and the encoders; safe to call more than once."""
-        try:
-            self.cut()
-        finally:
-            try:
-                self.motors.close()
-            finally:
-                self.encoders.close()
 
 
 class PlantHwNode:
@@ -153,7 +72,7 @@ class PlantHwNode:
         self.clock: Callable[[], float] = rospy.get_time
         self.wheel_radius = geometry.wheel_radius
         self.supervisor = PlantSupervisor(supervision, ros.plant.command_guard, geometry.track_width,
-                                          loop.rate, hardware_id, stop_when_blind=True)
+                                          loop.rate, stop_when_blind=True)
         encoders = open_encoders(hardware.encoders, clock=self.clock, pin_factory=pin_factory)
         try:
             motors = DRV8835Motors(hardware.motors, pin_factory=pin_factory)
@@ -166,7 +85,7 @@ class PlantHwNode:
         self._shut_down = False
         q = ros.plant.queue_size
         self.joint_pub = publisher(ros.topics.joint_states, JointState, queue_size=q)
-        self.ros = PlantRos(ros, self.supervisor, clock=self.clock, queue_size=q)
+        self.ros = PlantRos(ros, self.supervisor, clock=self.clock, hardware_id=hardware_id, queue_size=q)
         rospy.on_shutdown(self.shutdown)
         self._thread = threading.Thread(target=self._run, name='plant-loop', daemon=True)
         self._thread.start()
@@ -204,7 +123,7 @@ class PlantHwNode:
         if angles is not None:
             r = self.wheel_radius
             rates = (drive.speeds[0] / r, drive.speeds[1] / r)
-            self.joint_pub.publish(convert.joint_state_from_wheels(angles, rates))
+            self.joint_pub.publish(joint_state_from_wheels(angles, rates))
             stalled = supervisor.encoder_reading(now, angles, drive.commands, drive.speeds, r)
             if stalled:
                 rospy.logerr(f'{" and ".join(stalled)} wheel stalled: both motors cut')

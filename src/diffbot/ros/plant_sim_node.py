@@ -3,14 +3,14 @@
 It takes what the real plant takes and publishes what the real plant publishes (the bag contract
 of diffbot.bagio), plus the ground truth:
   subscribes  cmd_vel            geometry_msgs/Twist, from allowed publishers only, through the
-                                 command guard (diffbot.ros.plant_common, diffbot.safety)
+                                 command guard (diffbot.plant.supervisor, diffbot.safety)
   publishes   joint_states       sensor_msgs/JointState, left_wheel_joint / right_wheel_joint
               imu/data           sensor_msgs/Imu in imu_link (REP-145)
               ground_truth/odom  nav_msgs/Odometry, the true pose in odom, child base_link_truth
               ground_truth/path  nav_msgs/Path in odom, the true path so far (twice a second)
               TF odom -> base_link_truth (no estimator publishes that frame)
               /diagnostics       command guard, cmd_vel publishers, wheels (stalls), encoder
-                                 and IMU streams (plant_common), at 1 Hz and on every change
+                                 and IMU streams (diffbot.plant), at 1 Hz and on every change
               /clock             under use_sim_time: the simulated time
 Each reading is published when the simulated time reaches its delivery time (latency and jitter
 included) and stamped with its measurement time. A stalled wheel (the simulator's wheel_stall
@@ -48,9 +48,13 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
 from diffbot.config import ConfigError
-from diffbot.ros import convert, params
-from diffbot.ros.plant_common import (GroundTruthPublisher, PlantRos, PlantSupervisor, imu_monitor,
-                                      load_supervision, status_from_health)
+from diffbot.diagnostics import Health
+from diffbot.plant.health import imu_monitor
+from diffbot.plant.supervisor import PlantSupervisor
+from diffbot.ros import params
+from diffbot.ros.ground_truth import GroundTruthPublisher
+from diffbot.ros.plant_common import PlantRos, load_supervision
+from diffbot.ros.plant_convert import imu_msg_from_sample, joint_state_from_wheels, sec_to_stamp
 from diffbot.ros.runner import run_node
 from diffbot.ros.trajectory_node import load_trajectory
 from diffbot.ros.watchdog import publisher
@@ -83,8 +87,7 @@ class PlantSimNode:
                               f'use_sim_time (set /use_sim_time true, or use a factor of 1)')
         self.supervisor = PlantSupervisor(supervision, self.config.command_guard,
                                           scenario.geometry.track_width,
-                                          scenario.sim.encoders.rate, 'simulated',
-                                          stop_when_blind=False)
+                                          scenario.sim.encoders.rate, stop_when_blind=False)
         self.imu_monitor = imu_monitor(supervision, 'IMU', scenario.sim.imu.rate)
         self._offset = self.config.clock_start       # ROS time of simulated t = 0 (wall: at start)
         self._lock = threading.Lock()
@@ -99,7 +102,7 @@ class PlantSimNode:
         self.joint_pub = publisher(topics.joint_states, JointState, queue_size=q)
         self.imu_pub = publisher(topics.imu, Imu, queue_size=q)
         self.truth = GroundTruthPublisher(ros, self.start)
-        self.ros = PlantRos(ros, self.supervisor, clock=lambda: self._now,
+        self.ros = PlantRos(ros, self.supervisor, clock=lambda: self._now, hardware_id='simulated',
                             ros_time=lambda t: self._offset + t, queue_size=q)
         self.cmd_sub = self.ros.cmd_sub
         rospy.on_shutdown(self.shutdown)
@@ -179,7 +182,7 @@ class PlantSimNode:
         deliveries = self.sim.advance(t)
         self._now = t
         if self.clock_pub is not None:
-            self.clock_pub.publish(Clock(clock=convert.sec_to_stamp(self._offset + t)))
+            self.clock_pub.publish(Clock(clock=sec_to_stamp(self._offset + t)))
         for delivery in deliveries:
             self._publish_reading(delivery.reading, t)
         self.truth.maybe_publish(self.sim.truth, self._offset)
@@ -189,7 +192,7 @@ class PlantSimNode:
         if isinstance(reading, WheelAngles):
             stamped = dataclasses.replace(reading, stamp=reading.stamp + self._offset)
             rates = self._wheel_rates(reading)
-            self.joint_pub.publish(convert.joint_state_from_wheels(stamped, rates))
+            self.joint_pub.publish(joint_state_from_wheels(stamped, rates))
             self._last_wheels = reading
             speeds = (rates[0] * self.wheel_radius, rates[1] * self.wheel_radius)
             stalled = self.supervisor.encoder_reading(now, reading, self.sim.motor_commands, speeds,
@@ -198,7 +201,7 @@ class PlantSimNode:
                 rospy.logerr(f'{" and ".join(stalled)} wheel stalled: both motors cut')
         elif isinstance(reading, ImuSample):
             stamped = dataclasses.replace(reading, stamp=reading.stamp + self._offset)
-            self.imu_pub.publish(convert.imu_msg_from_sample(stamped, self.frames.imu))
+            self.imu_pub.publish(imu_msg_from_sample(stamped, self.frames.imu))
             self.imu_monitor.reading(now, reading.stamp, tuple(reading.angular_velocity))
 
     def _wheel_rates(self, reading: WheelAngles) -> tuple[float, float]:
@@ -210,8 +213,9 @@ class PlantSimNode:
         dt = reading.stamp - prev.stamp
         return (reading.left - prev.left) / dt, (reading.right - prev.right) / dt
 
-    def _imu_status(self, now: float):
-        return status_from_health(self.imu_monitor.health(now), 'diffbot imu: simulated', 'simulated')
+    def _imu_status(self, now: float) -> Health:
+        h = self.imu_monitor.health(now)
+        return Health('diffbot imu: simulated', h.level, h.message, h.values)
 
     # -------------------------------------------------------------------- shutdown
     def shutdown(self) -> None:

@@ -1,5 +1,6 @@
-"""The plant's supervision without a master: allow-list, competing publishers, stalls, encoder
-faults, and the hardware plant's wheel drive on emulated motor pins.
+"""The plant's supervisor without a master (diffbot.plant.supervisor): allow-list, competing
+publishers, a name taken over, stalls and encoder faults as they reach the setpoint and the
+plant's health.
 
 Times are plant seconds passed in; nothing here sleeps. The stall and freeze bounds follow from
 StallConfig / EncoderWatchConfig: a stall is found at the first reading at least ``time`` s after
@@ -9,31 +10,28 @@ import math
 
 import pytest
 
-from diffbot.drivers.config import MotorConfig
-from diffbot.drivers.emulated import MotorPins, mock_pin_factory
-from diffbot.drivers.encoders import EncoderError
-from diffbot.drivers.motors import DRV8835Motors
+from diffbot.diagnostics import Level
 from diffbot.kinematics import RobotGeometry
-from diffbot.ros.plant_common import (COMPETING, ENCODERS_LOST, ERROR, NOT_ALLOWED, OK, STALLED,
-                                      WARN, AllowListConfig, PlantSupervisionConfig,
-                                      PlantSupervisor, StallConfig, StallWatch)
-from diffbot.ros.plant_hw_node import WheelDrive
+from diffbot.plant.config import AllowListConfig, PlantSupervisionConfig, StallConfig
+from diffbot.plant.gate import NOT_ALLOWED
+from diffbot.plant.supervisor import (COMPETING, ENCODERS_LOST, GUARD_STATUS, PUBLISHERS_STATUS,
+                                      STALLED, TAKEOVER, PlantSupervisor)
 from diffbot.safety import NON_FINITE, PASSED, TIMEOUT, CommandGuardConfig
-from diffbot.types import BodyTwist, WheelAngles, WheelTicks
-from diffbot.wheel_loop import WheelLoopConfig
+from diffbot.types import BodyTwist, WheelAngles
 
+OK, WARN, ERROR = Level.OK, Level.WARN, Level.ERROR
 GEOMETRY = RobotGeometry()
 R = GEOMETRY.wheel_radius
 PERIOD = 0.01                   # s, the plant loop and encoder period
 A, B, X = '/controller_a', '/controller_b', '/intruder'
-GUARD = 'diffbot plant: command guard'
+GUARD = GUARD_STATUS
 
 
 def supervisor(publishers=(A, B), blind_stop=False, **stall):
     config = PlantSupervisionConfig(allow_list=AllowListConfig(publishers=tuple(publishers)),
                                     stall=StallConfig(**stall))
     return PlantSupervisor(config, CommandGuardConfig(), GEOMETRY.track_width, 1 / PERIOD,
-                           'test', stop_when_blind=blind_stop)
+                           stop_when_blind=blind_stop)
 
 
 def cmd(now, v=0.2):
@@ -42,7 +40,7 @@ def cmd(now, v=0.2):
 
 def status(sup, now, name):
     setpoint = sup.update(now)
-    return {s.name: s for s in sup.statuses(now, setpoint)}[name]
+    return {h.name: h for h in sup.health(now, setpoint)}[name]
 
 
 # ----------------------------------------------------------------------------- who may drive
@@ -57,7 +55,7 @@ def test_commands_from_a_node_not_on_the_allow_list_are_ignored_and_reported():
     assert setpoint.reason == PASSED and setpoint.v_left == pytest.approx(0.2)
     s = status(sup, t, 'diffbot cmd_vel: publishers')
     assert s.level == WARN and X in s.message and 'allow-list' in s.message
-    assert {kv.key: kv.value for kv in s.values}[f'ignored/{X}'] == '30'
+    assert s.value(f'ignored/{X}') == '30'
 
 
 def test_an_empty_allow_list_lets_any_node_drive():
@@ -92,33 +90,6 @@ def test_two_allowed_publishers_competing_stop_the_robot_until_one_falls_silent(
     speeds = [s.v_left for s in resumed]
     assert speeds[-1] == pytest.approx(0.2)
     assert max(b - a for a, b in zip(speeds, speeds[1:])) <= accel * PERIOD + 1e-9   # from rest
-
-
-def test_allow_list_names_must_be_resolved_node_names():
-    with pytest.raises(ValueError, match='resolved node name'):
-        AllowListConfig(publishers=('lqr_DR',))
-
-
-# ----------------------------------------------------------------------------- stalls
-def test_a_driven_wheel_that_does_not_roll_stalls_within_the_configured_time():
-    config = StallConfig()
-    watch = StallWatch(config, 'left')
-    t, position = 0.0, 0.0
-    while not watch.update(t, 300.0, position):
-        t += PERIOD
-        assert t <= config.time + PERIOD + 1e-9
-    assert t >= config.time - 1e-9 and watch.cutting(t)
-    assert watch.cutting(t + config.cooldown - PERIOD)
-    assert not watch.cutting(t + config.cooldown + 1e-9)
-
-
-def test_a_wheel_rolling_or_barely_driven_is_not_stalled():
-    config = StallConfig()
-    watch = StallWatch(config, 'left')
-    for k in range(300):                                    # 3 s rolling at 0.02 m/s
-        assert not watch.update(k * PERIOD, 300.0, 0.02 * k * PERIOD)
-    for k in range(300):                                    # 3 s blocked below min_command
-        assert not watch.update(3.0 + k * PERIOD, config.min_command - 1.0, 0.06)
 
 
 def test_a_stall_holds_the_robot_and_refuses_commands_until_the_cool_down_is_over():
@@ -182,11 +153,10 @@ def test_encoders_lost_stop_a_plant_that_needs_them():
 
 def test_the_guard_status_gives_the_age_of_the_command_it_holds():
     sup = supervisor()
-    assert 'command_age' not in {kv.key for kv in status(sup, 0.0, GUARD).values}
+    assert status(sup, 0.0, GUARD).value('command_age') is None
     assert sup.command(A, cmd(0.25), 0.25) == PASSED
     s = status(sup, 0.9, GUARD)                       # timed out 0.5 s after the command
-    values = {kv.key: kv.value for kv in s.values}
-    assert values['reason'] == TIMEOUT and float(values['command_age']) == pytest.approx(0.65)
+    assert s.value('reason') == TIMEOUT and float(s.value('command_age')) == pytest.approx(0.65)
 
 
 def test_a_non_finite_command_is_reported_as_such():
@@ -195,80 +165,47 @@ def test_a_non_finite_command_is_reported_as_such():
     assert sup.update(0.01).reason == NON_FINITE
 
 
-# ----------------------------------------------------------------------------- the wheel drive
-class FakeEncoders:
-    """Raw counts set by the test; ``fail`` makes the next read raise that exception."""
-
-    def __init__(self):
-        self.left = self.right = 0
-        self.t = 0.0
-        self.fail = None
-        self.closed = False
-
-    def read(self):
-        if self.fail is not None:
-            raise self.fail
-        return WheelTicks(self.t, self.left, self.right)
-
-    def close(self):
-        self.closed = True
 
 
-@pytest.fixture
-def drive():
-    factory = mock_pin_factory()
-    config = MotorConfig(left_sign=GEOMETRY.left_motor_sign, right_sign=GEOMETRY.right_motor_sign)
-    encoders = FakeEncoders()
-    wheel_drive = WheelDrive(encoders, DRV8835Motors(config, pin_factory=factory), GEOMETRY,
-                             WheelLoopConfig())
-    yield wheel_drive, encoders, MotorPins(factory, config)
-    wheel_drive.close()
+# ----------------------------------------------------------------------------- a name taken over
+def test_a_name_taken_over_mid_run_holds_the_robot_and_names_both_addresses():
+    sup = supervisor(publishers=(A,))
+    window = sup.config.allow_list.takeover_window
+    t = 0.0
+    for k in range(100):                                    # A drives from its address for 1 s
+        t = k * PERIOD
+        if k % 5 == 0:
+            assert sup.command(A, cmd(t), t, '10.0.0.2:40001') == PASSED
+        sup.update(t)
+    assert status(sup, t, PUBLISHERS_STATUS).message.endswith('at 10.0.0.2:40001')
+    t += 0.3                                                # a new process under A's name
+    assert sup.command(A, cmd(t, 0.5), t, '10.0.0.9:51234') == TAKEOVER
+    setpoint = sup.update(t)
+    assert setpoint.reason == TAKEOVER and setpoint.v_left == setpoint.v_right == 0.0
+    s = status(sup, t, PUBLISHERS_STATUS)
+    assert s.level == ERROR and '10.0.0.2:40001' in s.message and '10.0.0.9:51234' in s.message
+    assert s.value('takeover/old_address') == '10.0.0.2:40001'
+    assert status(sup, t, GUARD).level == ERROR
+    for k in range(1, 300):                                 # the newcomer keeps publishing: held
+        t += PERIOD
+        if k % 5 == 0:
+            assert sup.command(A, cmd(t, 0.5), t, '10.0.0.9:51234') == TAKEOVER
+        assert sup.update(t).reason == TAKEOVER
+    assert sup.command(A, cmd(t), t, '10.0.0.2:40001') == TAKEOVER   # the old one as well
+    assert sup.refused[TAKEOVER] == 61
+    t += window + PERIOD                                    # a pause: the run is over
+    assert status(sup, t, PUBLISHERS_STATUS).level == WARN       # reported, no longer holding
+    assert sup.command(A, cmd(t), t, '10.0.0.7:40500') == PASSED  # a new run, a new process
+    assert sup.update(t + PERIOD).reason == PASSED
+    assert status(sup, t + PERIOD, PUBLISHERS_STATUS).value('runs') == '2'
 
 
-def spin_up(wheel_drive, encoders, pins):
-    for k in range(5):
-        encoders.t = k * PERIOD
-        wheel_drive.read()
-        wheel_drive.drive(0.2, 0.2, encoders.t)
-    left, right = pins.commands()
-    assert left > 0.0 and right > 0.0      # driving forward, through the mirrored left motor
-
-
-def test_the_drive_measures_wheel_speeds_with_the_robot_signs(drive):
-    wheel_drive, encoders, _ = drive
-    counts = round(0.2 * PERIOD / GEOMETRY.metres_per_count)     # 0.2 m/s per period
-    wheel_drive.read()
-    encoders.t, encoders.left, encoders.right = PERIOD, -counts, counts   # left counts down
-    wheel_drive.read()
-    quantum = GEOMETRY.metres_per_count / PERIOD
-    assert wheel_drive.speeds == pytest.approx((0.2, 0.2), abs=quantum)
-
-
-def test_an_exception_in_the_drive_stops_the_motors_before_it_propagates(drive):
-    wheel_drive, encoders, pins = drive
-    spin_up(wheel_drive, encoders, pins)
-    encoders.fail = RuntimeError('encoder driver bug')
-    with pytest.raises(RuntimeError):
-        wheel_drive.read()
-    assert pins.commands() == (0.0, 0.0)
-
-
-def test_a_failed_encoder_read_is_counted_not_raised(drive):
-    wheel_drive, encoders, _ = drive
-    encoders.fail = EncoderError('no frame')
-    assert wheel_drive.read() is None and wheel_drive.read_errors == 1
-
-
-def test_a_non_finite_target_stops_the_motors(drive):
-    wheel_drive, encoders, pins = drive
-    spin_up(wheel_drive, encoders, pins)
-    with pytest.raises(ValueError):
-        wheel_drive.drive(math.nan, 0.2, 1.0)
-    assert pins.commands() == (0.0, 0.0)
-
-
-def test_closing_the_drive_stops_the_motors_and_releases_everything(drive):
-    wheel_drive, encoders, pins = drive
-    spin_up(wheel_drive, encoders, pins)
-    wheel_drive.close()
-    assert pins.commands() == (0.0, 0.0) and encoders.closed
+def test_an_ignored_publisher_neither_keeps_a_run_going_nor_takes_it_over():
+    sup = supervisor(publishers=(A,))
+    window = sup.config.allow_list.takeover_window
+    assert sup.command(A, cmd(0.0), 0.0, '10.0.0.2:40001') == PASSED
+    for k in range(1, 40):                                  # X from its own address, ignored
+        assert sup.command(X, cmd(k * 0.1), k * 0.1, '10.0.0.9:51234') == NOT_ALLOWED
+    t = 4.0                                                 # > window after A's last: a new run
+    assert t > window
+    assert sup.command(A, cmd(t), t, '10.0.0.3:40002') == PASSED
