@@ -18,9 +18,9 @@ import xmlrpc.client
 import numpy as np
 
 from diffbot.plant.config import AllowListConfig
-from diffbot.ros.launcher import Process, Roscore, RosLaunch
-from rosgraph_helpers import free_port, graph_environment, ros_environment
+from diffbot.ros.launcher import Process
 import reliability_probe as probe
+from test_ros_reliability_process import Graph      # a master, the probe of its TOPICS, launches
 
 CONTROLLER = '/robot_controller/lqr_DR'
 PUBLISHERS = 'diffbot cmd_vel: publishers'
@@ -30,54 +30,29 @@ ROGUE_TIME = 5.0            # s of wall time the rogue publishes
 STOPPED = 0.01              # m/s: at rest (the wheel loops' dither on quantised counts)
 STOP_TIME = 0.5             # s for the simulated robot to come to rest once held (a 2 m/s^2 ramp
                             # is the guard's limit for driving; a hold is a stop at once)
-TOPICS = ['/cmd_vel:twist', '/diagnostics:diag', '/ground_truth/odom:odom',
-          '/robot_controller/status:string']
 
 
-class Graph:
-    """A master, the probe and the launches, all stopped at the end (also on failure)."""
+def start(g: Graph, cmd: list, log: str) -> Process:
+    """A process of the graph, stopped with it."""
+    g.processes.append(Process(cmd, g.env, g.tmp / log))
+    return g.processes[-1]
 
-    def __init__(self, tmp):
-        ros_environment()
-        self.tmp = tmp
-        self.port = free_port()
-        self.env = graph_environment(self.port, '127.0.0.1', tmp / 'ros_home')
-        self.out = tmp / 'probe.jsonl'
-        self.master = xmlrpc.client.ServerProxy(self.env['ROS_MASTER_URI'])
-        self.processes = []
 
-    def __enter__(self):
-        self.core = Roscore(self.port, self.env, self.tmp / 'roscore.log')
-        self.core.wait_online()
-        self.processes.append(probe.start('record', [self.out, *TOPICS], self.env, self.tmp / 'probe.log'))
-        return self
+def address(g: Graph, node: str) -> str:
+    """host:port of ``node``'s TCPROS server for /cmd_vel, as it tells its subscribers."""
+    master = xmlrpc.client.ServerProxy(g.env['ROS_MASTER_URI'])
+    code, message, uri = master.lookupNode('/test', node)
+    assert code == 1, message
+    code, message, protocol = xmlrpc.client.ServerProxy(uri).requestTopic('/test', '/cmd_vel', [['TCPROS']])
+    assert code == 1, message
+    return f'{protocol[1]}:{protocol[2]}'
 
-    def __exit__(self, *exc):
-        for p in reversed(self.processes):
-            p.stop()
-        self.core.stop()
 
-    def launch(self, name, args, log):
-        self.processes.append(RosLaunch(name, args, self.env, self.tmp / log))
-        return self.processes[-1]
-
-    def start(self, cmd, log):
-        self.processes.append(Process(cmd, self.env, self.tmp / log))
-        return self.processes[-1]
-
-    def address(self, node: str) -> str:
-        """host:port of ``node``'s TCPROS server for /cmd_vel, as it tells its subscribers."""
-        code, message, uri = self.master.lookupNode('/test', node)
-        assert code == 1, message
-        code, message, protocol = xmlrpc.client.ServerProxy(uri).requestTopic(
-            '/test', '/cmd_vel', [['TCPROS']])
-        assert code == 1, message
-        return f'{protocol[1]}:{protocol[2]}'
-
-    def diagnostics_after(self, wall, name, predicate, timeout, alive=()):
-        return probe.wait_for(lambda: next((s for s in probe.statuses(self.out, name)
-                                            if s['wall'] > wall and predicate(s)), None),
-                              timeout, f'{name} after {wall:.1f}', alive=alive)
+def diagnostics_after(g: Graph, wall: float, name: str, predicate, timeout: float, alive=()):
+    """The first status ``name`` received after ``wall`` for which ``predicate`` holds."""
+    return probe.wait_for(lambda: next((s for s in probe.statuses(g.out, name)
+                                        if s['wall'] > wall and predicate(s)), None),
+                          timeout, f'{name} after {wall:.1f}', alive=alive)
 
 
 def truth_speeds(out, wall0, wall1):
@@ -90,22 +65,21 @@ def test_a_node_started_under_the_controllers_name_is_held_off_until_a_new_run(t
         plant = g.launch('plant.launch', {'sim': True, 'use_sim_time': False,
                                           'allowed_publishers': CONTROLLER}, 'plant.log')
         controller = g.launch('controller.launch', {'sim': False}, 'controller.log')
-        probe.wait_for(lambda: probe.status_after(g.out, 0.0, 'running'), 120.0, 'the controller running',
-                       alive=[plant, controller])
+        g.status_after(0.0, 'running', 120.0, alive=[plant, controller])
         time.sleep(2.0)                                     # driving
-        old = g.address(CONTROLLER)
-        obeying = g.diagnostics_after(time.time() - 1.5, PUBLISHERS, lambda s: s['level'] == 0, 5.0)
+        old = address(g, CONTROLLER)
+        obeying = diagnostics_after(g, time.time() - 1.5, PUBLISHERS, lambda s: s['level'] == 0, 5.0)
         assert obeying['values']['address'] == old and f'at {old}' in obeying['message']
 
         rogue_at = time.time()
-        rogue = g.start(['rostopic', 'pub', '-r', '20', '/cmd_vel', 'geometry_msgs/Twist',
-                         f'{{linear: {{x: {ROGUE_SPEED}}}}}', '__name:=lqr_DR', '__ns:=/robot_controller'],
-                        'rogue.log')
+        rogue = start(g, ['rostopic', 'pub', '-r', '20', '/cmd_vel', 'geometry_msgs/Twist',
+                          f'{{linear: {{x: {ROGUE_SPEED}}}}}', '__name:=lqr_DR', '__ns:=/robot_controller'],
+                      'rogue.log')
         first = probe.wait_for(lambda: next((r for r in probe.records(g.out, '/cmd_vel')
                                              if r['wall'] > rogue_at and r['v'] == ROGUE_SPEED), None),
                                30.0, 'the rogue\'s first command', alive=[plant, rogue])
-        new = g.address(CONTROLLER)                         # the master's node of that name now
-        error = g.diagnostics_after(rogue_at, PUBLISHERS, lambda s: s['level'] == 2, 5.0, alive=[plant])
+        new = address(g, CONTROLLER)                         # the master's node of that name now
+        error = diagnostics_after(g, rogue_at, PUBLISHERS, lambda s: s['level'] == 2, 5.0, alive=[plant])
         assert controller.wait(30.0) is not None            # the real controller was shut down
         time.sleep(ROGUE_TIME)
         rogue_gone = time.time()
@@ -113,10 +87,9 @@ def test_a_node_started_under_the_controllers_name_is_held_off_until_a_new_run(t
         time.sleep(window + 1.0)                            # cmd_vel paused: the run is over
         restarted_at = time.time()
         again = g.launch('controller.launch', {'sim': False}, 'controller_again.log')
-        resumed = probe.wait_for(lambda: probe.status_after(g.out, restarted_at, 'running'), 120.0,
-                                 'the controller running again', alive=[plant, again])
+        resumed = g.status_after(restarted_at, 'running', 120.0, alive=[plant, again])
         time.sleep(3.0)
-        third = g.address(CONTROLLER)
+        third = address(g, CONTROLLER)
         end = time.time()
 
     # the ERROR within 1 s of the rogue's first command, naming both addresses

@@ -207,11 +207,21 @@ def _import_figures(starts: int) -> tuple[list, list]:
     return figures, ratios
 
 
-def bench_robot_side(starts: int, duration: float) -> tuple[list, list]:
-    """Section 'Robot side': each Pi executable's memory after its imports (``starts`` fresh
-    interpreters), its start-up (``starts`` starts) and its memory and CPU share over
-    ``duration`` s of wall time running; see the module docstring."""
-    figures, ratios = _import_figures(starts)
+@dataclass
+class Running:
+    """One Pi executable measured running: start_up, s per start; usage, its NodeUsage over the
+    window (bench_graph: CPU % per interval, RSS MB per sample, mean CPU %); rate, Hz of its
+    topic over the window; loaded, which of HEAVY have extension modules mapped into it."""
+    start_up: list
+    usage: object
+    rate: float
+    loaded: tuple
+
+
+def measure_running(starts: int, duration: float) -> tuple[dict, float]:
+    """Both Pi executables against the emulated devices (see the module docstring): each started
+    ``starts`` times, then both measured running over ``duration`` s of wall time; ({Executable:
+    Running}, the window's length in s)."""
     start_up = {exe: [] for exe in EXECUTABLES}
     with graph('robot') as g:
         g.master.setParam(CALLER, '/use_sim_time', False)
@@ -248,23 +258,32 @@ def bench_robot_side(starts: int, duration: float) -> tuple[list, list]:
                                        f'{node.output()[-3000:]}')
         finally:
             wheels.close()
-    for exe in EXECUTABLES:
-        u = usage[exe.node]
+    return {exe: Running(start_up[exe], usage[exe.node], rates[exe.node, exe.topic], loaded[exe])
+            for exe in EXECUTABLES}, elapsed
+
+
+def bench_robot_side(starts: int, duration: float) -> tuple[list, list]:
+    """Section 'Robot side': each Pi executable's memory after its imports (``starts`` fresh
+    interpreters), its start-up (``starts`` starts) and its memory and CPU share over
+    ``duration`` s of wall time running; see the module docstring."""
+    figures, ratios = _import_figures(starts)
+    running, elapsed = measure_running(starts, duration)
+    for exe, r in running.items():
+        u = r.usage
         figures += [
-            Figure('Robot side', f'{exe.label}: start-up', 's', start_up[exe],
-                   note=f'process start -> first {exe.topic} stamp; {len(start_up[exe])} starts; '
+            Figure('Robot side', f'{exe.label}: start-up', 's', r.start_up,
+                   note=f'process start -> first {exe.topic} stamp; {len(r.start_up)} starts; '
                         f'target <= {START_TARGET:g} s'
-                        + ('; includes the BNO055 reset (0.65 s) and 1 s of gyro-bias calibration'
-                           if exe is IMU else '')),
+                        + ('; includes the BNO055 reset (0.65 s) and 1 s of gyro-bias calibration '
+                           'standing still' if exe is IMU else '')),
             Figure('Robot side', f'{exe.label}: RSS running', 'MB', u.rss,
                    note=f'{elapsed:.0f} s, max {max(u.rss):.1f} MB; extension modules of '
-                        f'{", ".join(HEAVY)} loaded: {", ".join(loaded[exe]) or "none"}; '
+                        f'{", ".join(HEAVY)} loaded: {", ".join(r.loaded) or "none"}; '
                         f'target <= {RSS_TARGET:g} MB'),
             Figure('Robot side', f'{exe.label}: CPU running', '% of one core', u.cpu,
-                   note=f'mean over the window {u.mean:.2f} %; {exe.topic} at '
-                        f'{rates[exe.node, exe.topic]:.0f} Hz')]
+                   note=f'mean over the window {u.mean:.2f} %; {exe.topic} at {r.rate:.0f} Hz')]
         ratios += [Ratio(f'{START_TARGET:g} s / {exe.label} start-up',
-                         [START_TARGET / s for s in start_up[exe]], target=1.0),
+                         [START_TARGET / s for s in r.start_up], target=1.0),
                    Ratio(f'{RSS_TARGET:g} MB / {exe.label} RSS running (its largest sample)',
                          [RSS_TARGET / max(u.rss)], target=1.0)]
     return figures, ratios
