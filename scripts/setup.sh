@@ -5,12 +5,36 @@
 # repository (DIFFBOT_WS, by default one per checkout under ~/.cache/diffbot): inside it, its
 # link back to the package would make a loop that rosrun finds every executable twice through.
 # A second run only checks and takes a few seconds.
-set -euo pipefail
+#
+# Run (`bash scripts/setup.sh`), it is strict throughout (set -euo pipefail). Sourced (`source
+# scripts/setup.sh`, the interactive environment), the set-up runs as such a strict child process
+# and only the environment is set in the calling shell, whose options (set -o, shopt) stay as they
+# were: a failing command never ends the caller's shell; the source returns 1 when the set-up
+# failed, and the environment is then not set.
 
 DIFFBOT_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 VENV="$DIFFBOT_ROOT/.venv"
 WS="${DIFFBOT_WS:-${XDG_CACHE_HOME:-$HOME/.cache}/diffbot/ws-$(printf %s "$DIFFBOT_ROOT" | md5sum | cut -c1-10)}"
 STAMP="$VENV/.diffbot-requirements"
+
+if [[ "${BASH_SOURCE[0]}" != "$0" ]]; then
+  "${BASH:-bash}" "$DIFFBOT_ROOT/scripts/setup.sh" || {
+    echo "[diffbot setup] set-up failed; the environment is not set" >&2
+    return 1
+  }
+  # The environment for what follows: ROS from the workspace (catkin's setup reads unset
+  # variables: without nounset, restored after), the venv's Python first.
+  # shellcheck disable=SC1091
+  case $- in
+    *u*) set +u; source "$WS/devel/setup.bash"; set -u ;;
+    *) source "$WS/devel/setup.bash" ;;
+  esac
+  export PATH="$VENV/bin:$PATH"
+  export DIFFBOT_ROOT
+  export DIFFBOT_WS="$WS"
+  return 0
+fi
+set -euo pipefail
 
 APT_PACKAGES=(ros-core python3-rospy python3-roslaunch python3-rosbag python3-rostest
   python3-rosnode python3-rostopic python3-rosmsg python3-rosservice python3-tf2-ros python3-nav-msgs
@@ -86,12 +110,3 @@ install_apt
 install_venv
 build_workspace
 compile_kernels
-
-# The environment for what follows: ROS from the workspace, the venv's Python first.
-set +u
-# shellcheck disable=SC1091
-source "$WS/devel/setup.bash"
-set -u
-export PATH="$VENV/bin:$PATH"
-export DIFFBOT_ROOT
-export DIFFBOT_WS="$WS"

@@ -28,7 +28,8 @@ Publishes, every control period (ROS time, so /clock under use_sim_time):
   reference_pose   geometry_msgs/PoseStamped in world, the point the controller tracks
   driven_path      nav_msgs/Path in odom, the estimated poses driven so far (twice a second)
   status           std_msgs/String, latched, on change: 'waiting for a pose estimate',
-                   'running', 'holding: ...', 'done: <reason>' (goal_reached, end_of_path, ...)
+                   'running', 'holding: ...', 'done: <reason>' (goal_reached, end_of_path, ...),
+                   and 'stopped: ...' when the node ends before the run is over
   /diagnostics     the pose input (rate, age, rejections) and the control state, each with a
                    level and a sentence, every diagnostics.period s of wall time and on change
 The estimate is in odom; the trajectory in world. world -> odom is the trajectory's start pose
@@ -92,6 +93,8 @@ CLOCK_JUMP = 1.0           # s; ROS time this far behind the last control step: 
 ANNOUNCE_AFTER = 5.0       # s of ROS time; after a hold this long /cmd_vel is announced again
 ANNOUNCE_PERIOD = 2.0      # s of wall time between announcements while subscribers are missing
 ANNOUNCE_TIMES = 10        # announcements after one hold at most
+SHUTDOWN_FLUSH = 0.2       # s of wall time for the last status to go out
+STOPPED = 'stopped: '      # the status once the node ends before the run is over
 PROGRESS_PARAM = '~progress'
 CLOCK_STOPPED = ('holding: the ROS clock has stopped: under use_sim_time it comes from /clock, '
                  'which the simulated plant publishes; is the plant running and the link to it up?')
@@ -152,6 +155,7 @@ class ControllerNode:
         self.timer = rospy.Timer(rospy.Duration(self.period), self.on_timer, reset=True)
         self._watcher = threading.Thread(target=self._watch, name='controller-watch', daemon=True)
         self._watcher.start()
+        rospy.on_shutdown(self._say_stopped)
         rospy.loginfo(f'{self.name} controller on the {self.pose_source} estimate '
                       f'{self.pose_sub.resolved_name} at '
                       f'{control.common.rate_hz:g} Hz, path {self.trajectory.length:.3f} m')
@@ -272,7 +276,7 @@ class ControllerNode:
 
     def _set_status(self, status: str) -> None:
         with self._status_lock:          # the control timer and the watch thread both set it
-            if status == self._status:
+            if status == self._status or self._status.startswith(STOPPED):   # the last word
                 return
             self._status = status
             self.status_pub.publish(String(data=status))
@@ -376,6 +380,16 @@ class ControllerNode:
             rospy.loginfo(f'{self.name} controller restarted: resuming the trajectory at '
                           f'{s:.3f} m of {self.trajectory.length:.3f} m')
         self._progress_saved = saved
+
+    def _say_stopped(self) -> None:
+        """rospy's shutdown hook (run before its publishers close): unless the run is over, the
+        last status says the controller stopped, so that no subscriber is left with 'running'
+        from a controller that is gone; a moment for it to go out."""
+        with self._status_lock:
+            last = self._status
+        if not last.startswith('done'):
+            self._set_status(f'{STOPPED}the controller node ended ({last})')
+            time.sleep(SHUTDOWN_FLUSH)
 
     def shutdown(self) -> None:
         """Leave the robot with a zero command (the plant's guard would stop it anyway)."""
