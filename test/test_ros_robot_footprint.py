@@ -3,8 +3,11 @@ and nodes/imu import none of numba, scipy, rosbags and matplotlib, load none of 
 modules while running, and hold and take about what they were measured to.
 
 The bounds are about twice the figures measured here (docs/performance.md, "The robot side"):
-after their imports 49.5 MB each, running 54.5 and 55 MB; start-up 1.15 s (nodes/plant_hw) and
-3.4 s (nodes/imu, of which the BNO055's reset takes 0.65 s and the gyro-bias calibration 1 s).
+after their imports 49.4 and 49.7 MB, running 54.8 and 55.0 MB at most; start-up (medians of 5
+on a loaded machine) 1.3 s for nodes/plant_hw (largest 2.0 s) and 3.9 s for nodes/imu (largest
+5.3 s; the BNO055's reset takes 0.65 s of it and the gyro-bias calibration standing still 1 s).
+Before the robot side was made light, nodes/plant_hw took 100.6 MB after its imports and 5.1 s
+to start.
 """
 import subprocess
 import sys
@@ -17,7 +20,7 @@ from diffbot.ros.bench_robot import EXECUTABLES, HEAVY, IMU, PLANT
 MB = 1e6
 IMPORT_RSS_BOUND = 100 * MB
 RUNNING_RSS_BOUND = 110.0           # MB
-START_BOUND = {PLANT: 3.0, IMU: 7.0}    # s
+START_BOUND = {PLANT: 3.0, IMU: 8.0}    # s
 
 
 @pytest.mark.parametrize('exe', EXECUTABLES, ids=lambda e: e.label)

@@ -19,7 +19,6 @@ from typing import Iterator, Optional
 
 import numpy as np
 
-from diffbot.quaternion import yaw_from_quaternion
 from diffbot.types import BodyTwist, GroundTruth, ImuSample, Pose2D, WheelAngles
 
 LEFT_WHEEL_JOINT = 'left_wheel_joint'
@@ -72,6 +71,11 @@ def _typestore():
 
 def _stamp(header) -> float:
     return header.stamp.sec + header.stamp.nanosec * 1e-9
+
+
+def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
+    """Heading (rad) of a quaternion's rotation about z, REP-103."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 def decode_joint_state(msg) -> WheelAngles:

@@ -14,7 +14,9 @@ encoders 100 Hz, commands 20 Hz) beside merely reading it with rosbags' generic 
 the closed-loop simulation of the ``paper`` scenario; ``python -m diffbot compare``; and, from
 one run of the ROS graph at the paper's rates on the wall clock (``diffbot.ros.bench_graph``),
 each node's CPU share and memory and the latencies from a sensor's stamp to the estimate and
-from an estimate's stamp to the command.
+from an estimate's stamp to the command; and the robot side's executables (nodes/plant_hw,
+nodes/imu) against emulated devices: their memory after imports and running, and their start-up
+(``diffbot.ros.bench_robot``).
 """
 from __future__ import annotations
 

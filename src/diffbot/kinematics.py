@@ -133,6 +133,11 @@ def wheel_to_arc_matrix(track_width: float) -> np.ndarray:
     return np.array([[0.5, 0.5], [1.0 / track_width, -1.0 / track_width]])
 
 
+def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
+    """Heading (rad) of a quaternion's rotation about z, REP-103."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
 def wrap_angle_float(angle: float) -> float:
     """Wrap one angle (rad, a float) to (-pi, pi] without numpy: Python's float % is numpy's mod,
     so the result is wrap_angle's bit for bit."""

@@ -33,7 +33,7 @@ from nav_msgs.msg import Odometry, Path
 from sensor_msgs.msg import Imu, JointState
 
 from diffbot import bag_decode
-from diffbot.quaternion import yaw_from_quaternion
+from diffbot.kinematics import yaw_from_quaternion
 from diffbot.ros.plant_convert import (LEFT_WHEEL_JOINT, RIGHT_WHEEL_JOINT, fill_odometry_pose,
                                        pose_stamped, sec_to_stamp, stamp_to_sec)
 # used by the controller side's nodes as convert.X (defined in plant_convert):

@@ -26,7 +26,7 @@ from geometry_msgs.msg import PoseStamped, TransformStamped, Twist
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, JointState
 
-from diffbot.quaternion import quaternion_from_yaw, yaw_from_quaternion
+from diffbot.kinematics import yaw_from_quaternion
 from diffbot.types import BodyTwist, GroundTruth, ImuSample, Pose2D, WheelAngles
 
 LEFT_WHEEL_JOINT = 'left_wheel_joint'
@@ -44,6 +44,11 @@ def sec_to_stamp(t: float) -> rospy.Time:
     if not (math.isfinite(t) and t >= 0.0):
         raise ValueError(f'a ROS time must be finite and not negative, got {t!r}')
     return rospy.Time.from_sec(t)
+
+
+def yaw_to_quaternion(theta: float) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of a rotation by theta (rad) about z."""
+    return 0.0, 0.0, math.sin(0.5 * theta), math.cos(0.5 * theta)
 
 
 def quaternion_to_yaw(q) -> float:
@@ -116,7 +121,7 @@ def fill_odometry_pose(msg: Odometry, pose: Pose2D, v: float, omega: float) -> N
     p = msg.pose.pose
     p.position.x, p.position.y, p.position.z = float(pose.x), float(pose.y), 0.0
     q = p.orientation
-    q.x, q.y, q.z, q.w = quaternion_from_yaw(pose.theta)
+    q.x, q.y, q.z, q.w = yaw_to_quaternion(pose.theta)
     msg.twist.twist.linear.x = float(v)
     msg.twist.twist.angular.z = float(omega)
 
@@ -143,7 +148,7 @@ def transform_from_pose(stamp: float, pose: Pose2D, frame_id: str, child_frame_i
     tf.child_frame_id = child_frame_id
     tf.transform.translation.x, tf.transform.translation.y = float(pose.x), float(pose.y)
     r = tf.transform.rotation
-    r.x, r.y, r.z, r.w = quaternion_from_yaw(pose.theta)
+    r.x, r.y, r.z, r.w = yaw_to_quaternion(pose.theta)
     return tf
 
 
@@ -153,5 +158,5 @@ def pose_stamped(stamp: float, pose: Pose2D, frame_id: str) -> PoseStamped:
     msg.header.frame_id = frame_id
     msg.pose.position.x, msg.pose.position.y = float(pose.x), float(pose.y)
     q = msg.pose.orientation
-    q.x, q.y, q.z, q.w = quaternion_from_yaw(pose.theta)
+    q.x, q.y, q.z, q.w = yaw_to_quaternion(pose.theta)
     return msg
