@@ -14,7 +14,7 @@ from diffbot.estimation.pipeline import load_estimation_config
 
 FIGURES = {
     'EKF step': 4, 'Controller step': 2, 'Offline replay': 8, 'Closed-loop simulation': 1, 'compare': 3,
-    'ROS nodes': 16, 'Latency': 6,
+    'ROS nodes': 16, 'Latency': 6, 'Robot side': 11,
 }
 
 
