@@ -7,5 +7,6 @@ filter and of filterpy's ExtendedKalmanFilter on diffbot's model; a control step
 encoders 100 Hz, commands 20 Hz), its core and the command end to end, beside merely reading
 it with rosbags' generic deserialiser (``replay``); the closed-loop simulation of the ``paper``
 scenario and ``python -m diffbot compare`` (``closed_loop``). ``figures`` holds what a figure is
-and the report. The ROS graph's part is diffbot.ros.bench_graph; diffbot.cli.bench runs them all.
+and the report. The ROS graph's part is diffbot.ros.bench_graph, the robot side's executables'
+(memory, start-up) diffbot.ros.bench_robot; diffbot.cli.bench runs them all.
 """

@@ -31,7 +31,9 @@ class BenchSize:
     per run. controller_steps: control steps per run. replay_duration: s of generated bag.
     sim_duration: s of the paper scenario (None: the scenario's own). compare_samples: closed-loop
     runs of the compare suite timed to estimate the whole suite. ros_duration: s of wall time
-    the ROS nodes are measured over; latency_duration: s of wall time of latencies."""
+    the ROS nodes are measured over; latency_duration: s of wall time of latencies.
+    robot_starts: starts (and fresh imports) of each robot-side executable; robot_duration: s
+    of wall time they are measured over running."""
     runs: int
     ekf_steps: int
     controller_steps: int
@@ -42,6 +44,8 @@ class BenchSize:
     compare_samples: int
     ros_duration: float
     latency_duration: float
+    robot_starts: int = 5
+    robot_duration: float = 30.0
 
 
 FULL = BenchSize(runs=15, ekf_steps=400, controller_steps=100, replay_duration=785.0, replay_runs=3,
@@ -49,7 +53,7 @@ FULL = BenchSize(runs=15, ekf_steps=400, controller_steps=100, replay_duration=7
                  latency_duration=60.0)
 QUICK = BenchSize(runs=3, ekf_steps=30, controller_steps=5, replay_duration=4.0, replay_runs=1,
                   sim_runs=1, sim_duration=2.0, compare_samples=1, ros_duration=3.0,
-                  latency_duration=3.0)
+                  latency_duration=3.0, robot_starts=1, robot_duration=3.0)
 
 
 @dataclass

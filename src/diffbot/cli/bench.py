@@ -1,8 +1,8 @@
 """``python -m diffbot bench [--quick]``: the cost of each part of the stack, as docs/results/bench.md.
 
 The sections: the EKF step and the controllers (diffbot.bench.estimators), the offline replay
-(diffbot.bench.replay), the closed loop and compare (diffbot.bench.closed_loop), and the ROS
-graph (diffbot.ros.bench_graph). A section that cannot be measured (RuntimeError) is reported;
+(diffbot.bench.replay), the closed loop and compare (diffbot.bench.closed_loop), the ROS
+graph (diffbot.ros.bench_graph) and the robot side's executables (diffbot.ros.bench_robot). A section that cannot be measured (RuntimeError) is reported;
 the others are measured all the same.
 """
 from __future__ import annotations
@@ -29,16 +29,17 @@ def sections() -> tuple:
     """The benchmark sections, in report order: each takes (size, folder) and returns
     (figures, ratios)."""
     from diffbot.bench import closed_loop, estimators, replay
-    from diffbot.ros import bench_graph
+    from diffbot.ros import bench_graph, bench_robot
     return (lambda size, folder: estimators.bench_ekf(size),
             lambda size, folder: estimators.bench_controllers(size),
             replay.bench_replay,
             lambda size, folder: closed_loop.bench_closed_loop(size),
             lambda size, folder: closed_loop.bench_compare(size),
-            lambda size, folder: bench_graph.bench_ros_graph(size.ros_duration, size.latency_duration))
+            lambda size, folder: bench_graph.bench_ros_graph(size.ros_duration, size.latency_duration),
+            lambda size, folder: bench_robot.bench_robot_side(size.robot_starts, size.robot_duration))
 
 
-SECTION_NAMES = ('ekf', 'controllers', 'replay', 'closed_loop', 'compare', 'ros_graph')
+SECTION_NAMES = ('ekf', 'controllers', 'replay', 'closed_loop', 'compare', 'ros_graph', 'robot_side')
 
 
 def run_bench(size, folder: Path | None = None, progress=None, names=SECTION_NAMES) -> tuple[list, list, dict]:

@@ -44,7 +44,7 @@ from pathlib import Path
 import yaml
 
 from diffbot import config as cfg
-from diffbot.bench import Figure, Ratio
+from diffbot.bench.figures import Figure, Ratio
 from diffbot.drivers.config import EncoderLayout, load_hardware_config
 from diffbot.drivers.emulated import KernelEncoderDevice
 from diffbot.kinematics import RobotGeometry
