@@ -18,7 +18,7 @@ from diffbot.estimation.ekf import VL, VR, Ekf
 
 FIGURES = {
     'EKF step': 4, 'Controller step': 2, 'Offline replay': 10, 'Closed-loop simulation': 1, 'compare': 3,
-    'ROS nodes': 16, 'Latency': 6,
+    'ROS nodes': 16, 'Latency': 6, 'Robot side': 11,
 }
 
 
