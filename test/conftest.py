@@ -17,7 +17,7 @@ for path in (HERE.parent / 'src', HERE / 'support'):
 import pytest  # noqa: E402
 
 #: What a module that starts a ROS graph calls.
-GRAPH_HELPERS = re.compile(r'\b(ros_graph|Roscore|RosLaunch|launch_and_wait|probe\.start)\(|run_tests')
+GRAPH_HELPERS = re.compile(r'\b(ros_graph|Roscore|RosLaunch|launch_and_wait|probe\.start|Graph)\(|run_tests')
 
 
 def pytest_configure(config):

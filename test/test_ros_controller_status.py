@@ -12,6 +12,8 @@ import pytest
 from test_ros_reliability_process import Graph, node_pid      # a master, the probe, launches
 import reliability_probe as probe
 
+pytestmark = pytest.mark.ros
+
 
 @pytest.mark.parametrize('node, sig', [('lqr_DR', signal.SIGTERM), ('ekf', signal.SIGKILL)],
                          ids=['controller-terminated', 'estimator-killed'])

@@ -5,8 +5,12 @@ files); keys the files do not hold are left alone; a launch file that sets a key
 params.launch wins over the file."""
 import xmlrpc.client
 
+import pytest
+
 from diffbot.ros.launcher import Process
 from rosgraph_helpers import REPO, ros_environment, ros_graph
+
+pytestmark = pytest.mark.ros
 
 QUEUE = '/diffbot/ros/plant/queue_size'          # config/ros.yaml: 50
 EXTRA = '/diffbot/ros/not_in_any_file'

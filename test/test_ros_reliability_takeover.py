@@ -16,11 +16,14 @@ import time
 import xmlrpc.client
 
 import numpy as np
+import pytest
 
 from diffbot.plant.config import AllowListConfig
 from diffbot.ros.launcher import Process
 import reliability_probe as probe
 from test_ros_reliability_process import Graph      # a master, the probe of its TOPICS, launches
+
+pytestmark = pytest.mark.ros
 
 CONTROLLER = '/robot_controller/lqr_DR'
 PUBLISHERS = 'diffbot cmd_vel: publishers'

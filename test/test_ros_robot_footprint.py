@@ -17,6 +17,8 @@ import pytest
 from diffbot.ros import bench_robot
 from diffbot.ros.bench_robot import EXECUTABLES, HEAVY, IMU, PLANT
 
+pytestmark = pytest.mark.ros
+
 MB = 1e6
 IMPORT_RSS_BOUND = 100 * MB
 RUNNING_RSS_BOUND = 110.0           # MB
