@@ -34,7 +34,7 @@ from geometry_msgs.msg import Twist
 
 from diffbot.config import ConfigError
 from diffbot.kinematics import body_from_wheels
-from diffbot.ros import convert, params
+from diffbot.ros import params, plant_convert
 from diffbot.ros.runner import run_node
 from diffbot.ros.watchdog import publisher
 from diffbot.sim.scenario import CommandStep, TwistStep, load_scenario
@@ -139,7 +139,7 @@ class CommandScriptNode:
 
 
     def _publish(self, cmd: BodyTwist) -> None:
-        self.pub.publish(convert.twist_from_body_twist(cmd))
+        self.pub.publish(plant_convert.twist_from_body_twist(cmd))
 
 
 def main() -> None:

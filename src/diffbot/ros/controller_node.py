@@ -76,7 +76,7 @@ from std_msgs.msg import String
 from diffbot.control import CONTROLLERS, ControlConfig, make_controller
 from diffbot.diagnostics import ClockMonitor, Health, Level, SensorMonitor
 from diffbot.kinematics import RobotGeometry
-from diffbot.ros import convert, frames, params, wire
+from diffbot.ros import convert, frames, params, plant_convert, wire
 from diffbot.ros.diagnostics import DiagnosticsPublisher, MasterMonitor, ReachableWatchdog, load_config
 from diffbot.ros.runner import run_node
 from diffbot.ros.trajectory_node import load_trajectory
@@ -213,7 +213,7 @@ class ControllerNode:
         except Exception as exc:   # a failing control law must not leave a stale command behind
             rospy.logerr_throttle(5.0, f'{self.name} step failed: {exc!r}')
             return self._hold(now, f'error: {self.name} step failed ({exc})')
-        twist = convert.twist_from_body_twist(out.cmd)
+        twist = plant_convert.twist_from_body_twist(out.cmd)
         self.cmd_pub.publish(twist)
         if self.stamped_pub is not None:
             self._publish_stamped(twist, est.stamp)
@@ -249,12 +249,12 @@ class ControllerNode:
 
     def _after_end(self, now: float) -> None:
         """After the end the controller is not stepped again: it commands zero for good."""
-        self.cmd_pub.publish(convert.twist_from_body_twist(BodyTwist(now, 0.0, 0.0)))
+        self.cmd_pub.publish(plant_convert.twist_from_body_twist(BodyTwist(now, 0.0, 0.0)))
         if self.exit_when_done and now - self._done_at >= EXIT_HOLD:
             rospy.signal_shutdown(f'run over ({self._status})')
 
     def _hold(self, now: float, status: str) -> None:
-        self.cmd_pub.publish(convert.twist_from_body_twist(BodyTwist(now, 0.0, 0.0)))
+        self.cmd_pub.publish(plant_convert.twist_from_body_twist(BodyTwist(now, 0.0, 0.0)))
         if self._hold_since is None:
             self._hold_since = now
             self._subscribers_held = self.cmd_pub.get_num_connections()

@@ -33,7 +33,6 @@ from sensor_msgs.msg import Imu, JointState
 from diffbot.kinematics import yaw_from_quaternion
 from diffbot.ros.plant_convert import (LEFT_WHEEL_JOINT, RIGHT_WHEEL_JOINT, fill_odometry_pose,
                                        pose_stamped, sec_to_stamp, stamp_to_sec)
-# used by the controller side's nodes as convert.X (defined in plant_convert):
 from diffbot.trajectory import ReferencePoint, ReferenceSamples, TrackingError
 from diffbot.types import BodyTwist, Estimate, ImuSample, Pose2D, WheelAngles
 

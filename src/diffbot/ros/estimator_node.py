@@ -68,7 +68,7 @@ from diffbot.estimation import ESTIMATORS, SENSORS_USED, EstimationConfig, Pipel
 from diffbot.estimation.mount import ImuMount, parse_mount
 from diffbot.estimation.throttle import PublishThrottle
 from diffbot.kinematics import RobotGeometry
-from diffbot.ros import convert, params, wire
+from diffbot.ros import convert, params, plant_convert, wire
 from diffbot.ros.diagnostics import DiagnosticsPublisher, ReachableWatchdog, load_config
 from diffbot.ros.runner import run_node
 from diffbot.ros.watchdog import publisher
@@ -271,7 +271,7 @@ class EstimatorNode:
     def _cmd_vel(self, now: float, msg: Twist) -> None:
         if now <= 0.0:          # use_sim_time and no /clock yet
             return
-        cmd = convert.body_twist_from_twist(msg, now)
+        cmd = plant_convert.body_twist_from_twist(msg, now)
         self.monitors['cmd_vel'].reading(now)
         self._moving = abs(cmd.v) > MOVING or abs(cmd.omega) > MOVING
         r = self._blank_reading()
@@ -379,7 +379,7 @@ class EstimatorNode:
             self.combined_pub.publish(convert.pose_with_covariance_from_estimate(
                 est, self.frames.odom, self.config.planar_variance))
         if self.tf is not None and self.tf.pub_tf.get_num_connections():    # built only for a listener
-            self.tf.sendTransform(convert.transform_from_pose(
+            self.tf.sendTransform(plant_convert.transform_from_pose(
                 est.stamp, est.pose, self.frames.odom, self.frames.base_link))
 
     # -------------------------------------------------------------------- health

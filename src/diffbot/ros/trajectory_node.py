@@ -12,7 +12,7 @@ import rospy
 import tf2_ros
 from nav_msgs.msg import Path
 
-from diffbot.ros import convert, params
+from diffbot.ros import convert, params, plant_convert
 from diffbot.ros.runner import run_node
 from diffbot.ros.watchdog import publisher
 from diffbot.trajectory import Trajectory, TrajectoryConfig, trajectory_from_config
@@ -31,7 +31,7 @@ class TrajectoryNode:
         self.path_pub = publisher(ros.topics.reference_path, Path, queue_size=1, latch=True)
         self.path_pub.publish(convert.path_from_samples(samples, 0.0, ros.frames.world))
         self.static_tf = tf2_ros.StaticTransformBroadcaster()
-        self.static_tf.sendTransform(convert.transform_from_pose(
+        self.static_tf.sendTransform(plant_convert.transform_from_pose(
             0.0, self.trajectory.start_pose(), ros.frames.world, ros.frames.odom))
         rospy.loginfo(f'reference path: {self.trajectory.length:.3f} m, {len(samples.x)} poses, '
                       f'about {self.trajectory.duration:.1f} s at the speed profile; starts at '
