@@ -12,6 +12,7 @@ from sensor_msgs.msg import Imu, JointState
 
 from diffbot.estimation import records
 from diffbot.estimation.records import ODOMETRY
+from diffbot.kinematics import yaw_from_quaternion
 from diffbot.ros import convert, wire
 from test_ros_convert import imu_messages, joint_state, make_estimate, serialised
 
@@ -114,7 +115,11 @@ def test_an_odometry_message_decodes_into_the_reading_of_its_twist(msg):
     assert wire._fixed_odometry(bytes(not_utf8)) is None
     for data in (raw, bytes(not_utf8)):
         r, _ = decoded(wire.odometry, data, Odometry._md5sum)
-        expected = records.reading_of(convert.body_twist_from_odometry(Odometry().deserialize(data)), ODOMETRY)
+        message = Odometry().deserialize(data)
+        expected = records.reading_of(convert.body_twist_from_odometry(message), ODOMETRY)
+        p, q = message.pose.pose.position, message.pose.pose.orientation
+        expected['pose'] = p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w)
+        expected['pose_cov'] = np.reshape(message.pose.covariance, (6, 6))[[0, 1, 5]][:, [0, 1, 5]]
         assert r.tobytes() == expected.tobytes()
     with pytest.raises(convert.RejectedMessage) as info:
         decoded(wire.odometry, raw, Imu._md5sum)

@@ -27,6 +27,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from diffbot.bag import BagData, Topics, read_bag
+from diffbot.bag.contract import SENSORS
 from diffbot.estimation import EstimationConfig, Pipeline, load_estimation_config
 from diffbot.estimation.mount import ImuMount
 from diffbot.estimation.ordering import recorder_interleave
@@ -111,19 +112,18 @@ def fed_readings(data: BagData, topics: Topics, use_bag_mount: bool) -> np.ndarr
     readings = data.readings
     if not use_bag_mount:
         readings = readings[readings['kind'] != MOUNT]
-    sensor_topics = {'wheels': topics.joint_states, 'imu': topics.imu, 'odometry': topics.odometry}
-    expected = np.array([sensor_topics.get(kind) in data.available for kind in SENSOR_KINDS])
+    expected = np.array([topics.sensor_topic(kind) in data.available for kind in SENSOR_KINDS])
     order = recorder_interleave(readings['kind'], readings['stamp'], expected, RECORDER_LAG)
     return readings[order]
 
 
 def _reading_error(bag, data: BagData, topics: Topics) -> Optional[str]:
     """What is wrong with a bag that was read to its end, as one line; None when nothing is."""
-    needed = {k: v for k, v in (('wheel', topics.joint_states), ('odometry', topics.odometry)) if v}
+    needed = [topics.sensor_topic(s.kind) for s in SENSORS if s.kind != 'imu' and topics.sensor_topic(s.kind)]
     if data.message_count == 0 and not data.available:
         return f'{bag}: the bag is empty'
-    if not any(t in data.available for t in needed.values()):
-        return (f'{bag}: none of the needed topics ({", ".join(needed.values())}) is in the bag '
+    if not any(t in data.available for t in needed):
+        return (f'{bag}: none of the needed topics ({", ".join(needed)}) is in the bag '
                 f'(it has: {", ".join(sorted(data.available)) or "nothing"})')
     out_of_order = {}
     for code, kind in enumerate(KINDS[:len(SENSOR_KINDS)]):

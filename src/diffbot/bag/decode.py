@@ -22,10 +22,13 @@ import struct
 
 import numpy as np
 
-from diffbot.bag.contract import LEFT_WHEEL_JOINT, MSG_IMU, MSG_JOINT_STATE, MSG_ODOMETRY, MSG_TWIST, RIGHT_WHEEL_JOINT
-from diffbot.estimation.records import COMMAND, IMU, MOUNT, ODOMETRY, WHEELS
+from diffbot.bag.contract import (LEFT_WHEEL_JOINT, MESSAGE_TYPES, MSG_IMU, MSG_JOINT_STATE, MSG_ODOMETRY, MSG_TF,
+                                  MSG_TWIST, RIGHT_WHEEL_JOINT)
+from diffbot.estimation.records import KINDS, MOUNT
 from diffbot.kinematics import yaw_from_quaternion
 
+#: The 6x6 pose covariance's rows and columns of x, y and yaw.
+PLANAR = [0, 1, 5]
 #: JointState's name array as the contract writes it: count 2, then two length-prefixed strings.
 WHEEL_NAMES = b''.join([struct.pack('<I', 2)] + [struct.pack('<I', len(n)) + n.encode()
                                                   for n in (LEFT_WHEEL_JOINT, RIGHT_WHEEL_JOINT)])
@@ -81,20 +84,20 @@ def _known(cov: np.ndarray) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- batches
-def _imu(out, arr, start, length, bag_time):
+def _imu(out, arr, start, length, bag_time, kind):
     stamp, body, fits = _header(arr, start, start + length)
     fits &= body + 8 * 37 == start + length
     f = _floats(arr, body, 37)
     orientation, o_cov = f[:, 0:4], f[:, 4:13]
     has_orientation = (o_cov[:, 0] != -1.0) & np.any(orientation != 0.0, axis=1)
-    out['kind'], out['stamp'], out['rate'] = IMU, stamp, f[:, 13:16]
+    out['kind'], out['stamp'], out['rate'] = kind, stamp, f[:, 13:16]
     out['rate_cov'] = np.where(_known(f[:, 16:25])[:, None], f[:, 16:25], np.nan)
     out['orientation'] = np.where(has_orientation[:, None], orientation, np.nan)
     out['orientation_cov'] = np.where((has_orientation & _known(o_cov))[:, None], o_cov, np.nan)
     return fits
 
 
-def _wheels(out, arr, start, length, bag_time):
+def _wheels(out, arr, start, length, bag_time, kind):
     end = start + length
     stamp, body, fits = _header(arr, start, end)
     pos_at = body + len(_NAMES)
@@ -105,13 +108,13 @@ def _wheels(out, arr, start, length, bag_time):
     eff_at = vel_at + 4 + 8 * u32(arr, vel_at)
     fits &= eff_at + 4 <= end
     fits &= eff_at + 4 + 8 * u32(arr, eff_at) == end
-    out['kind'], out['stamp'], out['left'], out['right'] = WHEELS, stamp, positions[:, 0], positions[:, 1]
+    out['kind'], out['stamp'], out['left'], out['right'] = kind, stamp, positions[:, 0], positions[:, 1]
     return fits
 
 
-def _command(out, arr, start, length, bag_time):
+def _command(out, arr, start, length, bag_time, kind):
     f = _floats(arr, start, 6)
-    out['kind'], out['stamp'], out['v'], out['omega'] = COMMAND, bag_time, f[:, 0], f[:, 5]
+    out['kind'], out['stamp'], out['v'], out['omega'] = kind, bag_time, f[:, 0], f[:, 5]
     return length == 48
 
 
@@ -125,10 +128,13 @@ def _odometry_floats(arr, start, length):
     return stamp, fits, _floats(arr, at, 85)
 
 
-def _odometry(out, arr, start, length, bag_time):
+def _odometry(out, arr, start, length, bag_time, kind):
     stamp, fits, f = _odometry_floats(arr, start, length)
-    out['kind'], out['stamp'], out['v'], out['omega'] = ODOMETRY, stamp, f[:, 43], f[:, 48]
+    out['kind'], out['stamp'], out['v'], out['omega'] = kind, stamp, f[:, 43], f[:, 48]
     out['twist_var'] = f[:, [49, 84]]                 # the twist covariance's (x, x) and (yaw, yaw)
+    yaw = [yaw_from_quaternion(*q) for q in f[:, 3:7].tolist()]
+    out['pose'] = np.column_stack([f[:, 0], f[:, 1], np.array(yaw, dtype=float).reshape(-1)])
+    out['pose_cov'] = f[:, 7:43].reshape(-1, 6, 6)[:, PLANAR][:, :, PLANAR]
     return fits
 
 
@@ -139,16 +145,16 @@ def truth_batch(arr, start, length):
     return fits, np.column_stack([stamp, f[:, 0], f[:, 1], np.array(yaw, dtype=float).reshape(-1)])
 
 
-#: kind -> (message type, batch decoder (out, arr, start, length, bag_time) -> which fit).
-BATCH = {'wheels': (MSG_JOINT_STATE, _wheels), 'imu': (MSG_IMU, _imu), 'cmd_vel': (MSG_TWIST, _command),
-         'odometry': (MSG_ODOMETRY, _odometry)}
+#: message type -> batch decoder (out, arr, start, length, bag_time, kind code) -> which fit.
+BATCH = {MSG_JOINT_STATE: _wheels, MSG_IMU: _imu, MSG_TWIST: _command, MSG_ODOMETRY: _odometry}
 
 
 def decode_batch(kind: str, out: np.ndarray, arr: np.ndarray, start: np.ndarray, length: np.ndarray,
                  bag_time: np.ndarray) -> np.ndarray:
-    """Decode messages of ``kind`` (their bytes at start, length in arr) into out (READINGs, one
-    a message); which of them had the layout (the others' rows are to be decoded again)."""
-    return BATCH[kind][1](out, arr, start, length, bag_time)
+    """Decode messages of ``kind`` (a reading kind; their bytes at start, length in arr) into out
+    (READINGs, one a message); which of them had the layout (the others' rows are to be decoded
+    again)."""
+    return BATCH[MESSAGE_TYPES[kind]](out, arr, start, length, bag_time, KINDS.index(kind))
 
 
 # --------------------------------------------------------------------------- one message
@@ -162,10 +168,13 @@ def _cov9(values) -> np.ndarray:
 
 
 def decode_message(kind: str, msg, bag_time: float, out, imu_frame=None) -> list:
-    """One deserialised message (rosbags) of ``kind`` into ``out``, a function making an empty
-    READING row: the rows it gives (a /tf_static message gives one mount per base_link -> IMU
-    transform, others one). ValueError where a JointState lacks the wheels."""
-    if kind == 'wheels':
+    """One deserialised message (rosbags) of ``kind`` (a reading kind, or 'mount') into ``out``,
+    a function making an empty READING row: the rows it gives (a /tf_static message gives one
+    mount per base_link -> IMU transform, others one). ValueError where a JointState lacks the
+    wheels."""
+    message_type = MESSAGE_TYPES[kind]
+    code = MOUNT if kind == 'mount' else KINDS.index(kind)
+    if message_type == MSG_JOINT_STATE:
         names = list(msg.name)
         position = np.asarray(msg.position, dtype=float)
         if len(position) != len(names):
@@ -175,29 +184,32 @@ def decode_message(kind: str, msg, bag_time: float, out, imu_frame=None) -> list
         except ValueError:
             raise ValueError(f'names {names} lack {LEFT_WHEEL_JOINT}/{RIGHT_WHEEL_JOINT}') from None
         r = out()
-        r['kind'], r['stamp'], r['left'], r['right'] = WHEELS, _stamp(msg.header), position[i_left], position[i_right]
+        r['kind'], r['stamp'], r['left'], r['right'] = code, _stamp(msg.header), position[i_left], position[i_right]
         return [r]
-    if kind == 'imu':
+    if message_type == MSG_IMU:
         o, w = msg.orientation, msg.angular_velocity
         has_orientation = msg.orientation_covariance[0] != -1.0 and (o.x or o.y or o.z or o.w)
         r = out()
-        r['kind'], r['stamp'], r['rate'] = IMU, _stamp(msg.header), (w.x, w.y, w.z)
+        r['kind'], r['stamp'], r['rate'] = code, _stamp(msg.header), (w.x, w.y, w.z)
         r['rate_cov'] = _cov9(msg.angular_velocity_covariance)
         if has_orientation:
             r['orientation'] = (o.x, o.y, o.z, o.w)
             r['orientation_cov'] = _cov9(msg.orientation_covariance)
         return [r]
-    if kind == 'cmd_vel':
+    if message_type == MSG_TWIST:
         r = out()
-        r['kind'], r['stamp'], r['v'], r['omega'] = COMMAND, bag_time, msg.linear.x, msg.angular.z
+        r['kind'], r['stamp'], r['v'], r['omega'] = code, bag_time, msg.linear.x, msg.angular.z
         return [r]
-    if kind == 'odometry':
+    if message_type == MSG_ODOMETRY:
         c = np.asarray(msg.twist.covariance, dtype=float).reshape(6, 6)
-        t = msg.twist.twist
+        t, p, q = msg.twist.twist, msg.pose.pose.position, msg.pose.pose.orientation
         r = out()
-        r['kind'], r['stamp'], r['v'], r['omega'] = ODOMETRY, _stamp(msg.header), t.linear.x, t.angular.z
+        r['kind'], r['stamp'], r['v'], r['omega'] = code, _stamp(msg.header), t.linear.x, t.angular.z
         r['twist_var'] = c[0, 0], c[5, 5]
+        r['pose'] = p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w)
+        r['pose_cov'] = np.asarray(msg.pose.covariance, dtype=float).reshape(6, 6)[PLANAR][:, PLANAR]
         return [r]
+    assert message_type == MSG_TF
     rows = []
     for tf in msg.transforms:                  # /tf_static: the IMU's mount
         if tf.header.frame_id.lstrip('/') == 'base_link' and (imu_frame is None or

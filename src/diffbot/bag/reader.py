@@ -193,7 +193,7 @@ class _Read:
                     self.truth.append(table[fits])
                     decoded[sel[fits]] = True
                 continue
-            if kind in decode.BATCH and conn.msgtype == decode.BATCH[kind][0] and len(sel):
+            if kind != 'mount' and conn.msgtype in decode.BATCH and len(sel):
                 rows = out[sel]
                 fits = decode.decode_batch(kind, rows, arr, start[sel], length[sel], bag_time[sel])
                 out[sel] = rows

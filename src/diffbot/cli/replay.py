@@ -3,33 +3,33 @@ from __future__ import annotations
 
 import dataclasses
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
 from diffbot import config as cfg
 from diffbot.bag import Topics
+from diffbot.bag.contract import SENSORS
 from diffbot.estimation import ESTIMATORS, load_estimation_config, load_geometry
 from diffbot.estimation.config import MountConfig, SensorsConfig
 from diffbot.estimation.mount import ImuMount, parse_mount
 from diffbot.replay import OutputExists, check_outputs, run_replay, write_outputs
 
 
-@dataclass(frozen=True)
-class SensorSetup:
-    """A ``--sensors FILE``: the same settings as the replay flags, for another robot's bag.
+def topic_setting(sensor) -> str:
+    """The name of a sensor's topic setting: ``--odom-topic``'s ``odom_topic``."""
+    return f'{sensor.flag.replace("-", "_")}_topic'
 
-    odom_topic, imu_topic, joint_states_topic: topics (empty string switches one off).
-    imu_orientation: fuse the IMU's absolute yaw. imu_mount: (yaw, pitch, roll) rad of
-    base_link -> imu_link, or empty to take it from /tf_static or the configuration.
-    sensors: per-sensor fusion settings, as the ``sensors`` section of config/estimation.yaml.
-    """
-    odom_topic: str = ''
-    imu_topic: str = '/imu/data'
-    joint_states_topic: str = '/joint_states'
-    imu_orientation: bool = False
-    imu_mount: tuple = ()
-    sensors: Optional[SensorsConfig] = None
+
+#: A ``--sensors FILE``: the same settings as the replay flags, for another robot's bag. A topic
+#: per sensor of the contract (``joint_states_topic``, ``imu_topic``, ``odom_topic``, ...;
+#: an empty string switches one off). imu_orientation: fuse the IMU's absolute yaw. imu_mount:
+#: (yaw, pitch, roll) rad of base_link -> imu_link, or empty to take it from /tf_static or the
+#: configuration. sensors: per-sensor fusion settings, as the ``sensors`` section of
+#: config/estimation.yaml.
+SensorSetup = dataclasses.make_dataclass('SensorSetup', [
+    (topic_setting(s), str, dataclasses.field(default=getattr(Topics(), s.field) or '')) for s in SENSORS] + [
+    ('imu_orientation', bool, False), ('imu_mount', tuple, ()), ('sensors', Optional[SensorsConfig], None)],
+    frozen=True)
 
 
 def add_parsers(sub) -> None:
@@ -41,11 +41,11 @@ def add_parsers(sub) -> None:
                    help='which estimator(s) to run (default: all)')
     p.add_argument('--out', default='out/replay', help='output folder (default: out/replay)')
     p.add_argument('--force', action='store_true', help='overwrite existing outputs')
-    p.add_argument('--joint-states-topic', default='/joint_states')
-    p.add_argument('--imu-topic', default='/imu/data')
+    for s in SENSORS:
+        default = getattr(Topics(), s.field)
+        p.add_argument(f'--{s.flag}-topic', default=default, help=f'{s.description} (default {default or "off"})')
     p.add_argument('--cmd-topic', default='/cmd_vel')
     p.add_argument('--truth-topic', default='/ground_truth/odom')
-    p.add_argument('--odom-topic', default=None, help="another base's wheel odometry (nav_msgs/Odometry)")
     p.add_argument('--imu-orientation', action='store_true', help="fuse the IMU's absolute yaw")
     p.add_argument('--imu-mount', default=None, metavar='"YAW PITCH ROLL"',
                    help='base_link -> imu_link rotation in radians (static-transform order)')
@@ -75,8 +75,8 @@ def _setup(args) -> tuple:
     """Topics, estimation config and mount from the flags and the optional --sensors file."""
     geometry = load_geometry(args.robot)
     config = load_estimation_config(args.config)
-    setup = SensorSetup(odom_topic=args.odom_topic or '', imu_topic=args.imu_topic,
-                        joint_states_topic=args.joint_states_topic, imu_orientation=args.imu_orientation)
+    setup = SensorSetup(**{topic_setting(s): getattr(args, topic_setting(s)) or '' for s in SENSORS},
+                        imu_orientation=args.imu_orientation)
     if args.sensors:
         setup = cfg.from_mapping(SensorSetup, cfg.load_yaml(args.sensors), 'sensors file')
     mount = None
@@ -91,9 +91,8 @@ def _setup(args) -> tuple:
         sensors = dataclasses.replace(sensors, imu_orientation=dataclasses.replace(
             sensors.imu_orientation, fuse=('yaw',)))
     config = dataclasses.replace(config, sensors=sensors)
-    topics = Topics(joint_states=setup.joint_states_topic or None, imu=setup.imu_topic or None,
-                    cmd_vel=args.cmd_topic or None, ground_truth=args.truth_topic or None,
-                    odometry=setup.odom_topic or None)
+    topics = Topics(**{s.field: getattr(setup, topic_setting(s)) or None for s in SENSORS},
+                    cmd_vel=args.cmd_topic or None, ground_truth=args.truth_topic or None)
     return geometry, config, topics, mount
 
 

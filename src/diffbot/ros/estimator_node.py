@@ -6,13 +6,14 @@ and /robot_state_estimate/ekf publishing /robot_pose_ekf.
 Private parameters: ``~estimator`` (ekf | ekf_paper | dead_reckoning), ``~pose_topic`` (default
 by estimator: the dead_reckoning or ekf topic of /diffbot/ros/topics), ``~publish_tf`` (bool:
 broadcast odom -> base_link; exactly one estimator of a graph does). For another robot
-(launch/ekf.launch): ``~odom_topic`` (a base's nav_msgs/Odometry whose twist is fused; '' off),
+(launch/ekf.launch): a topic per optional sensor of the contract (diffbot.bag.contract
+OPTIONAL_SENSORS: ``~odom_topic``, a base's nav_msgs/Odometry whose twist is fused; '' off),
 ``~use_joint_states`` (bool, default true), ``~imu_orientation`` (bool: fuse the IMU's absolute
 yaw), ``~imu_mount`` ('' the configured mount, 'tf' base_link -> the IMU messages' frame from
 /tf_static, or "YAW PITCH ROLL" in radians), ``~odom_combined_topic`` (robot_pose_ekf's
 geometry_msgs/PoseWithCovarianceStamped output; '' off).
-Subscribes: joint_states (sensor_msgs/JointState), imu (sensor_msgs/Imu) and the odometry topic
-when set (nav_msgs/Odometry), all taken as bytes (rospy.AnyMsg) and decoded by diffbot.ros.wire
+Subscribes: joint_states (sensor_msgs/JointState), imu (sensor_msgs/Imu) and the optional
+sensors' topics that are set, all taken as bytes (rospy.AnyMsg) and decoded by diffbot.ros.wire
 (a publisher of another type is rejected and counted, 'wrong_type'), and cmd_vel
 (geometry_msgs/Twist, stamped on arrival with this node's clock, as a bag records it).
 Publishes: nav_msgs/Odometry, pose in odom (origin at the robot's start) and twist in base_link,
@@ -52,6 +53,7 @@ resets its estimator to the initial pose at the new time.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import threading
 import time
@@ -63,6 +65,7 @@ import tf2_ros
 from geometry_msgs.msg import PoseWithCovarianceStamped, Twist
 from nav_msgs.msg import Odometry
 
+from diffbot.bag.contract import OPTIONAL_SENSORS
 from diffbot.diagnostics import FROZEN, ClockMonitor, Health, Level, SensorMonitor, estimator_health
 from diffbot.estimation import ESTIMATORS, SENSORS_USED, EstimationConfig, Pipeline, records
 from diffbot.estimation.mount import ImuMount, parse_mount
@@ -98,7 +101,7 @@ class EstimatorNode:
         self.publish_tf = params.private('publish_tf', False, bool)
         geometry = params.load(RobotGeometry, 'robot')
         estimation = params.load(EstimationConfig, 'estimation')
-        odom_topic = params.private('odom_topic', '', str)
+        optional = {s.kind: params.private(f'{s.flag}_topic', '', str) for s in OPTIONAL_SENSORS}
         use_joint_states = params.private('use_joint_states', True, bool)
         if params.private('imu_orientation', False, bool):
             sensors = estimation.sensors
@@ -122,8 +125,8 @@ class EstimatorNode:
         self._feed_lock = threading.Lock()       # one pass at a time through the pipeline
         self._throttle = PublishThrottle(self.config.publish_rate)   # which estimates are published
         self._inbox: deque = deque()             # (stream, arrival time, message) waiting to be read
-        self._readers = {'joint_states': self._joint_state, 'imu': self._imu, 'odometry': self._odometry,
-                         'cmd_vel': self._cmd_vel}
+        self._readers = {'joint_states': self._joint_state, 'imu': self._imu, 'cmd_vel': self._cmd_vel,
+                         **{s.kind: functools.partial(self._optional, s.kind) for s in OPTIONAL_SENSORS}}
         self._inbox_size = INBOX_FACTOR * self.config.queue_size
         self._read_at = min(DEFER_AT_MOST, self._inbox_size)   # messages waiting that are read anyway
         self._batch = records.readings(self._inbox_size + 1)   # the readings of one pass
@@ -151,16 +154,17 @@ class EstimatorNode:
                                     'encoders or their driver are stuck; see the plant\'s '
                                     'diagnostics (the readings are still used)',
                         frozen_level=Level.WARN)
-        if odom_topic:
-            self._watch('odometry', odom_topic, rospy.AnyMsg, self.on_odometry, q, diagnostics.odometry,
-                        'is the base driver running?')
+        for kind, topic in optional.items():
+            if topic:
+                self._watch(kind, topic, rospy.AnyMsg, functools.partial(self.on_optional, kind), q,
+                            getattr(diagnostics, kind, diagnostics.odometry), 'is its driver running?')
         if 'imu' in SENSORS_USED[self.name]:     # dead reckoning does not read it at all
             self._watch('imu', ros.topics.imu, rospy.AnyMsg, self.on_imu, q, diagnostics.imu,
                         'is the IMU node (or the simulated plant) running and the link up?')
         self._watch('cmd_vel', ros.topics.cmd_vel, Twist, self.on_cmd_vel, q, diagnostics.cmd_vel,
                     'is the controller running?')
         # The sensors the estimator fuses (commands are inputs).
-        self.fused = [s for s in ('joint_states', 'odometry', 'imu') if s in self.monitors]
+        self.fused = [s for s in self.monitors if s != 'cmd_vel']
         self.diagnostics = DiagnosticsPublisher(diagnostics.period, self.name)
         self.clock = (ClockMonitor(diagnostics.clock_stall, self.clock_jump_back)
                       if rospy.get_param('/use_sim_time', False) else None)
@@ -184,8 +188,8 @@ class EstimatorNode:
     def on_imu(self, msg: rospy.AnyMsg) -> None:
         self._receive('imu', msg, wire.header_stamp(msg._buff))
 
-    def on_odometry(self, msg: rospy.AnyMsg) -> None:
-        self._receive('odometry', msg, wire.header_stamp(msg._buff))
+    def on_optional(self, kind: str, msg: rospy.AnyMsg) -> None:
+        self._receive(kind, msg, wire.header_stamp(msg._buff))
 
     def on_cmd_vel(self, msg: Twist) -> None:
         self._receive('cmd_vel', msg, None)
@@ -239,14 +243,15 @@ class EstimatorNode:
             self._mount_from_tf(frame_id)
         self._take(float(r['stamp']))
 
-    def _odometry(self, now: float, msg: rospy.AnyMsg) -> None:
-        monitor = self.monitors['odometry']
+    def _optional(self, kind: str, now: float, msg: rospy.AnyMsg) -> None:
+        """An optional sensor's message (nav_msgs/Odometry: the one type they have)."""
+        monitor = self.monitors[kind]
         r = self._blank_reading()
         try:
-            wire.odometry(msg._buff, msg._connection_header.get('md5sum', ''), r)
+            wire.odometry(msg._buff, msg._connection_header.get('md5sum', ''), r, records.KINDS.index(kind))
         except convert.RejectedMessage as exc:
             monitor.rejected(exc.reason, now)
-            return self._reject('odometry', exc)
+            return self._reject(kind, exc)
         monitor.reading(now, float(r['stamp']))
         self._take(float(r['stamp']))
 
@@ -391,7 +396,8 @@ class EstimatorNode:
             now = rospy.get_time()
             counts = self._pipeline_rejections()
             for key, total in counts.items():
-                stream = REJECTION_STREAMS.get(key.split('/', 1)[0])
+                prefix = key.split('/', 1)[0]
+                stream = REJECTION_STREAMS.get(prefix, prefix)
                 if stream in self.monitors and total > synced[key]:
                     self.monitors[stream].rejected(key, now, total - synced[key])
                 synced[key] = total

@@ -14,9 +14,11 @@ import struct
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, JointState
 
+from diffbot.bag.contract import MSG_ODOMETRY, OPTIONAL_SENSORS
 from diffbot.estimation.records import IMU, ODOMETRY, WHEELS
 from diffbot.ros.convert import (LEFT_WHEEL_JOINT, RIGHT_WHEEL_JOINT, RejectedMessage, estimate_from_odometry,
                                  planar_estimate, stamp_to_sec)
+from diffbot.kinematics import yaw_from_quaternion
 from diffbot.types import Estimate
 
 _HEADER = struct.Struct('<3I')             # seq, stamp sec, stamp nsec; then frame_id's length
@@ -32,6 +34,9 @@ _ODOMETRY_BODY = struct.Struct('<85d')
 _WHEEL_NAMES = b''.join([struct.pack('<I', 2)] + [struct.pack('<I', len(n)) + n.encode()
                                                    for n in (LEFT_WHEEL_JOINT, RIGHT_WHEEL_JOINT)])
 _NAN9 = (math.nan,) * 9
+#: The 6x6 pose covariance's rows and columns of x, y and yaw.
+_PLANAR = (0, 1, 5)
+assert all(s.message_type == MSG_ODOMETRY for s in OPTIONAL_SENSORS)
 
 
 def header_stamp(raw: bytes) -> float:
@@ -91,19 +96,24 @@ def imu(raw: bytes, md5sum: str, r) -> tuple[str, tuple]:
     return frame_id, tuple(rate) + tuple(f[25:28]) + tuple(orientation)
 
 
-def odometry(raw: bytes, md5sum: str, r) -> None:
-    """A serialised nav_msgs/Odometry of another base into the READING r: its twist (v, omega)
-    and their variances. Rejected: 'wrong_type', 'malformed'."""
+def odometry(raw: bytes, md5sum: str, r, kind: int = ODOMETRY) -> None:
+    """A serialised nav_msgs/Odometry of a sensor (another base's wheel odometry, or any optional
+    sensor of that type) into the READING r of ``kind``: its twist (v, omega) and their
+    variances, and its pose (x, y, yaw) and theirs. Rejected: 'wrong_type', 'malformed'."""
     _check_type(Odometry, md5sum)
     fields = _fixed_odometry(raw)
     if fields is None:
         msg = _deserialize(Odometry, raw)
         t, c = msg.twist.twist, msg.twist.covariance
-        stamp, v, omega, var_v, var_omega = stamp_to_sec(msg.header.stamp), t.linear.x, t.angular.z, c[0], c[35]
+        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        f = (p.x, p.y, p.z, q.x, q.y, q.z, q.w) + tuple(msg.pose.covariance) + (
+            t.linear.x, 0.0, 0.0, 0.0, 0.0, t.angular.z) + tuple(c)
+        stamp = stamp_to_sec(msg.header.stamp)
     else:
         stamp, _, f = fields
-        v, omega, var_v, var_omega = f[43], f[48], f[49], f[84]
-    r['kind'], r['stamp'], r['v'], r['omega'], r['twist_var'] = ODOMETRY, stamp, v, omega, (var_v, var_omega)
+    r['kind'], r['stamp'], r['v'], r['omega'], r['twist_var'] = kind, stamp, f[43], f[48], (f[49], f[84])
+    r['pose'] = f[0], f[1], yaw_from_quaternion(*f[3:7])
+    r['pose_cov'] = [[f[7 + 6 * i + j] for j in _PLANAR] for i in _PLANAR]
 
 
 def estimate(raw: bytes, md5sum: str, source: str = '') -> Estimate:
