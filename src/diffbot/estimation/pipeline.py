@@ -58,6 +58,19 @@ class Pipeline:
         self._scratch = records.readings(1)
         self._latest: Optional[np.ndarray] = None     # the last ESTIMATE made
         self._out = np.zeros(64, ESTIMATE)
+        self._load_compiled()
+
+    def _load_compiled(self) -> None:
+        """Load the compiled code (from numba's cache; compiled there first if it must be) now,
+        not at the first reading: a node that took a second over its first readings would see
+        its sensor streams' threads fall out of step."""
+        none = records.readings(0)
+        step.feed(self.settings, self.state.copy(), none, 0, self._out)
+        if self.ordering is not None:
+            scratch = Ordering(self.config.reorder_wait)
+            step.feed_ordered(self.settings, self.state.copy(), scratch.order, scratch.held, none, 0, self._out,
+                              self._scratch)
+            step.flush(self.settings, self.state.copy(), scratch.order, scratch.held, self._out, self._scratch)
 
     # ------------------------------------------------------------------------------- feeding
     def feed(self, readings: np.ndarray) -> np.ndarray:
