@@ -78,7 +78,7 @@ class BagWriter:
 
     def odometry(self, bag_time: float, stamp: float, pose: Pose2D, v: float, omega: float,
                  topic: str = '/ground_truth/odom', frame: str = 'odom', child: str = 'base_link',
-                 twist_cov: Optional[np.ndarray] = None) -> None:
+                 twist_cov: Optional[np.ndarray] = None, pose_cov: Optional[np.ndarray] = None) -> None:
         T = self.store.types
         V, Q = T['geometry_msgs/msg/Vector3'], T['geometry_msgs/msg/Quaternion']
         P = T['geometry_msgs/msg/Point']
@@ -86,7 +86,7 @@ class BagWriter:
             pose=T['geometry_msgs/msg/Pose'](position=P(x=pose.x, y=pose.y, z=0.0),
                                              orientation=Q(x=0.0, y=0.0, z=math.sin(pose.theta / 2),
                                                            w=math.cos(pose.theta / 2))),
-            covariance=np.zeros(36))
+            covariance=np.zeros(36) if pose_cov is None else np.asarray(pose_cov, dtype=float).reshape(36))
         cov = np.zeros(36) if twist_cov is None else np.asarray(twist_cov, dtype=float).reshape(36)
         twist_msg = T['geometry_msgs/msg/TwistWithCovariance'](
             twist=T[MSG_TWIST](linear=V(x=v, y=0.0, z=0.0), angular=V(x=0.0, y=0.0, z=omega)), covariance=cov)
