@@ -47,6 +47,9 @@ sensors:                         # which quantities each sensor contributes, fal
   odometry:                      # offers v, omega from a base's nav_msgs/Odometry twist
     fuse: [v, omega]
     variance: [1.0e-3, 1.0e-3]
+  vo:                            # offers x, y, yaw: a visual odometry's pose change between two
+    fuse: [x, y, yaw]            # messages, on the estimate's pose (as robot_pose_ekf fuses vo)
+    variance: [1.0e-4, 1.0e-4, 1.0e-4]   # m^2, m^2, rad^2 of one change, where the message has none
   turn_slip_fraction: 0.05       # what scrub leaves after the multiplier, as a fraction of (v_r - v_l) / 2
   standstill_readings: 5         # readings without a count on either wheel that mean standing still
   standstill_variance: 1.0e-8    # (m/s)^2, wheel speeds fused as zero at standstill

@@ -7,6 +7,8 @@
        roslaunch diffbot ekf.launch odom:=/husky_velocity_controller/odom imu:=/imu/data
 
      odom:=TOPIC              the base's nav_msgs/Odometry
+     vo:=TOPIC                visual odometry (nav_msgs/Odometry; its pose changes between messages
+                              are fused, as robot_pose_ekf's vo input); '' (the default) off
      imu:=TOPIC               sensor_msgs/Imu (REP-145)
      imu_orientation:=true    fuse the IMU's absolute yaw (the estimate's heading is then the IMU's)
      imu_mount:=tf            base_link -> the IMU's frame from /tf_static; or "YAW PITCH ROLL" (rad)
@@ -18,6 +20,7 @@
      Output: /robot_pose_ekf (nav_msgs/Odometry with pose and twist covariance). -->
 <launch>
   <arg name="odom" default="/odom"/>
+  <arg name="vo" default=""/>
   <arg name="imu" default="/imu/data"/>
   <arg name="imu_orientation" default="true"/>
   <arg name="imu_mount" default="tf"/>
@@ -38,6 +41,7 @@
     <node name="ekf" pkg="diffbot" type="estimator" output="screen" required="true">
       <param name="estimator" value="ekf"/>
       <param name="odom_topic" value="$(arg odom)"/>
+      <param name="vo_topic" value="$(arg vo)"/>
       <param name="use_joint_states" value="$(arg joint_states)"/>
       <param name="imu_orientation" value="$(arg imu_orientation)"/>
       <param name="imu_mount" value="$(arg imu_mount)"/>

@@ -10,7 +10,10 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
+
+from diffbot.types import Pose2D
 
 from diffbot.ros.launcher import Process, RosLaunch
 from rosgraph_helpers import ros_graph
@@ -84,3 +87,75 @@ def test_ekf_launch_on_the_husky_bag_ends_within_the_reference_tolerance(tmp_pat
         combined, m = _last_pose(out, '/odom_combined')
         assert m > 1000 and combined.header.frame_id == 'odom'
         assert combined.pose.covariance[0] > 0.0
+
+
+def write_odom_vo_bag(path):
+    """A base's wheel odometry whose turns are 8 % too large (scrub) and a visual odometry of its
+    own frame and drift (synthetic.vo_poses), at their rates, with /clock-able stamps."""
+    from diffbot.bag import BagWriter
+    from diffbot.kinematics import body_from_wheels
+    from synthetic import GEOM, TOUR, drive, vo_poses
+    d = drive(TOUR, scrub=1.08, t0=1000.0)
+    step = int(round(0.02 / (d.t[1] - d.t[0])))
+    events = [(float(d.t[k]), 'o', k) for k in range(0, len(d.t), step)] + [(t, 'v', p) for t, p in vo_poses(d)]
+    with BagWriter(path) as bag:
+        for stamp, kind, item in sorted(events, key=lambda e: e[0]):
+            if kind == 'o':
+                v, omega = body_from_wheels(d.v_right[item], d.v_left[item], GEOM.track_width)
+                bag.odometry(stamp + 0.002, stamp, Pose2D(0.0, 0.0, 0.0), float(v), float(omega), topic='/odom',
+                             twist_cov=np.diag([1e-4, 0, 0, 0, 0, 1e-3]))
+            else:
+                bag.odometry(stamp + 0.03, stamp, item, 0.0, 0.0, topic='/vo', frame='vo_odom', child='camera',
+                             pose_cov=np.diag([1e-6, 1e-6, 0, 0, 0, 1e-6]))
+    return path
+
+
+def test_ekf_launch_fuses_a_visual_odometry_as_the_replay_does(tmp_path):
+    """ekf.launch vo:=/vo: the node's published estimates are the replay's (--vo-topic) at the
+    same stamps, to 1 mm."""
+    from diffbot.bag import Topics
+    from diffbot.replay import run_replay
+    bag = write_odom_vo_bag(tmp_path / 'odom_vo.bag')
+    out = tmp_path / 'out.bag'
+    with ros_graph(tmp_path) as env:
+        processes = []
+        try:
+            ekf = RosLaunch('ekf.launch', {'odom': '/odom', 'vo': '/vo', 'imu_orientation': False,
+                                           'imu_mount': '0 0 0', 'use_sim_time': True}, env, tmp_path / 'ekf.log')
+            processes.append(ekf)
+            record = Process(['rosbag', 'record', '-O', str(out), '/robot_pose_ekf'], env, tmp_path / 'record.log')
+            processes.append(record)
+            time.sleep(6.0)
+            play = Process(['rosbag', 'play', '--clock', '-q', '-d', '1', '-r', '2', str(bag)], env,
+                           tmp_path / 'play.log')
+            processes.append(play)
+            assert play.wait(60.0) is not None, 'rosbag play did not finish'
+            time.sleep(2.0)
+            assert ekf.running, ekf.output()[-3000:]
+        finally:
+            for p in reversed(processes):
+                p.stop()
+    offline = run_replay(bag, ['ekf'], Topics(joint_states=None, imu=None, odometry='/odom', vo='/vo'))
+    rows = offline.tracks['ekf'].array()
+    online = _poses(out, '/robot_pose_ekf')
+    assert len(online) > 200
+    gaps = []
+    for t, x, y in online:
+        same = np.flatnonzero(np.abs(rows[:, 0] - t) < 1e-6)
+        assert same.size, f'no offline estimate at {t}'
+        gaps.append(np.min(np.hypot(rows[same, 1] - x, rows[same, 2] - y)))
+    assert max(gaps) < 1e-3, max(gaps)
+    assert not any(k.startswith('vo/') for k in offline.metrics['ekf']['rejected'])
+
+
+def _poses(bag: Path, topic: str):
+    from rosbags.rosbag1 import Reader
+    from rosbags.typesys import Stores, get_typestore
+    store = get_typestore(Stores.ROS1_NOETIC)
+    out = []
+    with Reader(bag) as r:
+        for conn, _, raw in r.messages([c for c in r.connections if c.topic == topic]):
+            m = store.deserialize_ros1(raw, conn.msgtype)
+            out.append((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, m.pose.pose.position.x,
+                        m.pose.pose.position.y))
+    return out

@@ -191,3 +191,27 @@ def write_bad_readings_bag(path):
             else:
                 {'w': bag.wheels, 'i': bag.imu, 'c': bag.cmd_vel}[kind](bag_time, item)
     return path
+
+
+def vo_poses(d: Drive, rate: float = 30.0, origin=(1.0, -2.0, 0.7), yaw_drift: float = 0.003,
+             scale: float = 1.01, noise: float = 0.0005, seed: int = 5):
+    """A visual odometry of the drive at ``rate`` Hz in its own frame: it starts at ``origin``
+    (x, y, yaw) and integrates the true motion between its frames with a scale error ``scale``,
+    a heading drift of ``yaw_drift`` rad/s and white noise of ``noise`` m (and rad) a frame.
+    Returns (stamp, Pose2D) pairs."""
+    rng = np.random.default_rng(seed)
+    dt = d.t[1] - d.t[0]
+    step = int(round(1.0 / (rate * dt)))
+    x, y, yaw = origin
+    out = [(float(d.t[0]), Pose2D(x, y, yaw))]
+    for k in range(step, len(d.t), step):
+        a, b = d.truth[k - step], d.truth[k]
+        c, s = math.cos(a[2]), math.sin(a[2])
+        dx, dy = c * (b[0] - a[0]) + s * (b[1] - a[1]), -s * (b[0] - a[0]) + c * (b[1] - a[1])   # body frame
+        dyaw = b[2] - a[2] + yaw_drift * step * dt
+        dx, dy = scale * dx + noise * rng.standard_normal(), scale * dy + noise * rng.standard_normal()
+        x += math.cos(yaw) * dx - math.sin(yaw) * dy
+        y += math.sin(yaw) * dx + math.cos(yaw) * dy
+        yaw += dyaw + noise * rng.standard_normal()
+        out.append((float(d.t[k]), Pose2D(x, y, yaw)))
+    return out

@@ -47,7 +47,9 @@ CONTRACT_SENSORS = (
 #: The sensors another robot may have (their topics off unless named).
 OPTIONAL_SENSORS = (
     Sensor('odometry', MSG_ODOMETRY, 'odometry', 'odom',
-           "another base's wheel odometry (nav_msgs/Odometry: its twist is fused)"),)
+           "another base's wheel odometry (nav_msgs/Odometry: its twist is fused)"),
+    Sensor('vo', MSG_ODOMETRY, 'vo', 'vo',
+           'visual odometry (nav_msgs/Odometry: its pose changes between messages are fused)'))
 SENSORS = CONTRACT_SENSORS + OPTIONAL_SENSORS
 
 
@@ -61,6 +63,7 @@ class Topics:
     ground_truth: Optional[str] = '/ground_truth/odom'
     tf_static: Optional[str] = '/tf_static'
     odometry: Optional[str] = None
+    vo: Optional[str] = None
 
     def sensor_topic(self, kind: str) -> Optional[str]:
         """The topic of the sensor giving readings of ``kind``."""

@@ -128,12 +128,15 @@ class SensorsConfig:
     robot is standing still: the speeds are fused as zero with standstill_variance (a
     zero-velocity update, which pins the gyro bias at rest).
     gyro offers (yaw_rate,). imu_orientation offers (yaw,) (absolute heading; off by default).
-    odometry offers (v, omega) from a base's nav_msgs/Odometry twist.
+    odometry offers (v, omega) from a base's nav_msgs/Odometry twist. vo offers (x, y, yaw): a
+    visual odometry's pose change between two messages on the estimate's pose (its variances:
+    the change's, m^2 and rad^2, where the message gives none).
     """
     encoders: SensorSettings = SensorSettings(('v_right', 'v_left'), (1e-4, 1e-4, 1e-4, 1e-3))
     gyro: SensorSettings = SensorSettings(('yaw_rate',), (4e-4,))
     imu_orientation: SensorSettings = SensorSettings((), (1e-3,))
     odometry: SensorSettings = SensorSettings(('v', 'omega'), (1e-3, 1e-3))
+    vo: SensorSettings = SensorSettings(('x', 'y', 'yaw'), (1e-4, 1e-4, 1e-4))
     turn_slip_fraction: float = 0.05
     standstill_readings: int = 5
     standstill_variance: float = 1e-8

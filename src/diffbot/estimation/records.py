@@ -20,8 +20,8 @@ from diffbot.types import BodyTwist, Estimate, ImuSample, WheelAngles
 
 #: Reading kinds, by their code (a READING's ``kind``). The sensor streams come first, in the
 #: stamp ordering's tie-breaking order; then commands (stamped on arrival) and IMU mounts.
-KINDS = ('wheels', 'imu', 'odometry', 'cmd_vel', 'mount')
-WHEELS, IMU, ODOMETRY, COMMAND, MOUNT = range(len(KINDS))
+KINDS = ('wheels', 'imu', 'odometry', 'vo', 'cmd_vel', 'mount')
+WHEELS, IMU, ODOMETRY, VO, COMMAND, MOUNT = range(len(KINDS))
 #: The kinds that are sensor streams (ordered by their stamps).
 SENSOR_KINDS = KINDS[:COMMAND]
 
@@ -37,8 +37,8 @@ READING = np.dtype([
     ('v', np.float64),                   # odometry, cmd_vel: forward speed, m/s
     ('omega', np.float64),               # odometry, cmd_vel: yaw rate, rad/s
     ('twist_var', np.float64, 2),        # odometry: variances of v and omega; NaN: unknown
-    ('pose', np.float64, 3),             # odometry: x, y (m), yaw (rad) in the odometry's own frame
-    ('pose_cov', np.float64, (3, 3)),    # odometry: covariance of the pose; NaN: unknown
+    ('pose', np.float64, 3),             # odometry, vo: x, y (m), yaw (rad) in the sensor's own frame
+    ('pose_cov', np.float64, (3, 3)),    # odometry, vo: covariance of the pose; NaN: unknown
 ])
 
 ESTIMATE = np.dtype([
@@ -52,11 +52,11 @@ ESTIMATE = np.dtype([
 
 #: Where a rejected reading or measurement came from: the door of each reading kind, the clock,
 #: the stamp ordering, and the sensors as the filter sees them.
-SOURCES = ('wheels', 'imu', 'odometry', 'command', 'clock', 'order', 'encoders', 'gyro', 'imu_orientation')
-(SOURCE_WHEELS, SOURCE_IMU, SOURCE_ODOMETRY, SOURCE_COMMAND, SOURCE_CLOCK, SOURCE_ORDER, SOURCE_ENCODERS,
+SOURCES = ('wheels', 'imu', 'odometry', 'vo', 'command', 'clock', 'order', 'encoders', 'gyro', 'imu_orientation')
+(SOURCE_WHEELS, SOURCE_IMU, SOURCE_ODOMETRY, SOURCE_VO, SOURCE_COMMAND, SOURCE_CLOCK, SOURCE_ORDER, SOURCE_ENCODERS,
  SOURCE_GYRO, SOURCE_IMU_ORIENTATION) = range(len(SOURCES))
 #: The source of each reading kind's door, by kind (a mount has none).
-DOOR_SOURCE = (SOURCE_WHEELS, SOURCE_IMU, SOURCE_ODOMETRY, SOURCE_COMMAND)
+DOOR_SOURCE = (SOURCE_WHEELS, SOURCE_IMU, SOURCE_ODOMETRY, SOURCE_VO, SOURCE_COMMAND)
 
 #: Why it was rejected.
 REASONS = ('stamp', 'non_finite', 'out_of_range', 'jump_or_stamp', 'jumped_back', 'late', 'singular',
@@ -66,7 +66,8 @@ REASONS = ('stamp', 'non_finite', 'out_of_range', 'jump_or_stamp', 'jumped_back'
 
 #: The door's own reasons (the pipeline's input checks), as opposed to its estimator's.
 DOOR_KEYS = frozenset(['wheels/stamp', 'wheels/non_finite', 'imu/stamp', 'imu/non_finite', 'imu/out_of_range',
-                       'odometry/stamp', 'odometry/non_finite', 'odometry/out_of_range', 'clock/jumped_back', 'wheels/jump_or_stamp', 'command/non_finite',
+                       'odometry/stamp', 'odometry/non_finite', 'odometry/out_of_range', 'vo/stamp',
+                       'vo/non_finite', 'clock/jumped_back', 'wheels/jump_or_stamp', 'command/non_finite',
                        'command/out_of_range'])
 
 
@@ -154,6 +155,8 @@ STATE = np.dtype([
     # the paper's filter: the latest encoder speeds and gyro rate
     ('has_encoders', np.bool_), ('encoders', np.float64, 2),
     ('has_gyro', np.bool_), ('gyro', np.float64),
+    # visual odometry: its previous pose (its frame), and the estimate's pose then (odom)
+    ('has_vo', np.bool_), ('vo_pose', np.float64, 3), ('vo_base', np.float64, 3),
 ])
 
 

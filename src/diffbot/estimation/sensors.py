@@ -15,9 +15,11 @@ import math
 import numpy as np
 
 from diffbot.estimation import model
-from diffbot.estimation.records import MAX_QUANTITIES, SOURCE_ENCODERS, SOURCES
+from diffbot.estimation.records import MAX_QUANTITIES, SOURCE_ENCODERS, SOURCE_VO, SOURCES
 from diffbot.jit import njit
-from diffbot.kinematics import body_from_wheels
+from diffbot.kinematics import body_from_wheels, wrap_angle_float
+
+_wrap = njit(wrap_angle_float)
 
 #: The quantities (model.QUANTITIES) each sensor offers, in order; every other source none.
 OFFERED = {
@@ -25,6 +27,7 @@ OFFERED = {
     'gyro': ('yaw_rate',),
     'imu_orientation': ('yaw',),
     'odometry': ('v', 'omega'),
+    'vo': ('x', 'y', 'yaw'),
 }
 
 
@@ -106,3 +109,34 @@ def encoders(s, st, dt, d_left, d_right, n):
         return z, R, H, np.zeros(2, np.bool_)
     variances = encoder_variances(s, v_r, v_l, dt)
     return measure(s, SOURCE_ENCODERS, (v_r, v_l, v, omega), variances, n)
+
+
+@njit
+def visual_odometry(s, st, pose, pose_cov, n):
+    """Visual odometry as robot_pose_ekf fuses it: the change of the sensor's pose since its
+    previous message (in that pose's frame), put on the estimate's pose then, is a measurement
+    of (x, y, yaw) in odom; the sensor's own frame and its drift before the previous message do
+    not matter. pose: (x, y, yaw) in the sensor's frame; pose_cov: its covariance, whose diagonal
+    is the change's variance where valid. The first message only sets the reference (m = 0);
+    ``visual_odometry_done`` takes the estimate's pose after the update as the next one's base."""
+    if not st.has_vo:
+        st.has_vo = True
+        for i in range(3):
+            st.vo_pose[i], st.vo_base[i] = pose[i], st.x[i]
+        return np.zeros(0), np.zeros((0, 0)), np.zeros((0, n)), np.zeros(0, np.bool_)
+    c, sn = math.cos(st.vo_pose[2]), math.sin(st.vo_pose[2])
+    dx_w, dy_w = pose[0] - st.vo_pose[0], pose[1] - st.vo_pose[1]
+    dx, dy = c * dx_w + sn * dy_w, -sn * dx_w + c * dy_w          # in the previous pose's frame
+    dyaw = _wrap(pose[2] - st.vo_pose[2])
+    for i in range(3):
+        st.vo_pose[i] = pose[i]
+    cb, sb = math.cos(st.vo_base[2]), math.sin(st.vo_base[2])
+    z = (st.vo_base[0] + cb * dx - sb * dy, st.vo_base[1] + sb * dx + cb * dy, st.vo_base[2] + dyaw)
+    return measure(s, SOURCE_VO, z, (pose_cov[0, 0], pose_cov[1, 1], pose_cov[2, 2]), n)
+
+
+@njit
+def visual_odometry_done(st):
+    """After a visual-odometry measurement: the estimate's pose is the next change's base."""
+    for i in range(3):
+        st.vo_base[i] = st.x[i]

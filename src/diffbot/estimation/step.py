@@ -31,7 +31,8 @@ from diffbot.estimation.mount import base_reading
 from diffbot.estimation.records import (COMMAND, DEAD_RECKONING, DOOR_SOURCE, EKF, GATE, IMU, JUMP_OR_STAMP,
                                         JUMPED_BACK, LATE, MOUNT, NON_FINITE, NUMERIC, ODOMETRY, OUT_OF_RANGE,
                                         PAPER, SINGULAR, SOURCE_CLOCK, SOURCE_COMMAND, SOURCE_ENCODERS,
-                                        SOURCE_GYRO, SOURCE_IMU_ORIENTATION, SOURCE_ODOMETRY, STAMP, WHEELS)
+                                        SOURCE_GYRO, SOURCE_IMU_ORIENTATION, SOURCE_ODOMETRY, SOURCE_VO, STAMP, VO,
+                                        WHEELS)
 from diffbot.jit import njit
 from diffbot.kinematics import wheels_from_body
 
@@ -94,6 +95,8 @@ def step(s, st, r, out, n_out):
         made = imu(s, st, r)
     elif r.kind == ODOMETRY:
         made = odometry(s, st, r)
+    elif r.kind == VO:
+        made = visual_odometry(s, st, r)
     else:
         made = False
     if made:
@@ -116,6 +119,8 @@ def admit(s, st, r):
         a, b, c, bound = r.left, r.right, 0.0, math.inf
     elif r.kind == IMU:
         a, b, c, bound = r.rate[0], r.rate[1], r.rate[2], s.max_rate
+    elif r.kind == VO:
+        a, b, c, bound = r.pose[0], r.pose[1], r.pose[2], math.inf
     else:                                   # a twist, as fractions of the limits
         a, b, c, bound = r.v / s.max_speed, r.omega / s.max_rate, 0.0, 1.0
     if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
@@ -212,6 +217,19 @@ def odometry(s, st, r):
     return fuse_any(s, st, SOURCE_ODOMETRY, r.stamp, z, R, H, angular)
 
 
+@njit
+def visual_odometry(s, st, r):
+    """Visual odometry: its pose change since its previous message (sensors.visual_odometry)."""
+    if s.estimator == DEAD_RECKONING:
+        return False
+    z, R, H, angular = sensors.visual_odometry(s, st, r.pose, r.pose_cov, s.n)
+    if z.size == 0:
+        return False
+    made = fuse_any(s, st, SOURCE_VO, r.stamp, z, R, H, angular)
+    sensors.visual_odometry_done(st)
+    return made
+
+
 # ------------------------------------------------------------------------------ the estimators
 @njit
 def fuse_any(s, st, source, stamp, z, R, H, angular):
@@ -287,6 +305,7 @@ def reset(s, st):
     st.v = st.omega = 0.0
     kalman.fill_matrix(st.twist_cov, 0.0)
     st.has_twist = False
+    st.has_vo = False
 
 
 @njit
