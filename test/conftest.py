@@ -43,3 +43,21 @@ def bad_readings_bag(tmp_path_factory):
     filter turns away, and a mount change."""
     from synthetic import write_bad_readings_bag
     return write_bad_readings_bag(tmp_path_factory.mktemp('bags') / 'bad_readings.bag')
+
+
+@pytest.fixture(scope='session')
+def _dask_processes(tmp_path_factory):
+    from dask_processes import DaskProcesses
+    cluster = DaskProcesses(tmp_path_factory.mktemp('dask'))
+    try:
+        yield cluster.start()
+    finally:
+        cluster.stop()
+
+
+@pytest.fixture
+def dask_cluster(_dask_processes):
+    """A dask scheduler and two workers, w1 and w2, as separate processes (dask_processes.py),
+    shared by the session's tests; a worker a test killed is running again for the next."""
+    _dask_processes.ensure_workers()
+    return _dask_processes

@@ -3,7 +3,8 @@ do not depend on which process ran what or in which order."""
 import math
 
 from diffbot.closed_loop import run_closed_loop, scenario_trajectory
-from diffbot.compare import METRICS, CompareConfig, _run_one, run_suite, suite_jobs
+from diffbot.compare import (FAILED, METRICS, CompareConfig, failed_runs, run_job, run_suite, suite_inputs,
+                             suite_jobs, write_report)
 from diffbot.sim.scenario import load_scenario
 
 
@@ -30,10 +31,11 @@ def test_run_suite_gives_each_cell_its_seeds_in_order_equal_to_runs_one_at_a_tim
                            estimators=('dead_reckoning', 'truth'), seeds=3)
     results = run_suite(config, workers=2)
     assert set(results) == {('straight', 'pid', 'dead_reckoning'), ('straight', 'pid', 'truth')}
+    inputs = suite_inputs(config)
     for cell, runs in results.items():
         assert len(runs) == 3
         for seed, run in enumerate(runs, 1):
-            _, metrics, reason = _run_one((*cell, seed))
+            metrics, reason = run_job((*cell, seed), inputs)
             assert _same(run, {**metrics, 'reason': reason}), (cell, seed)
     # The worker's cached scenario, trajectory and configurations give what a run from the
     # files gives.
@@ -43,3 +45,20 @@ def test_run_suite_gives_each_cell_its_seeds_in_order_equal_to_runs_one_at_a_tim
     # Different seeds are different runs (the seeds reach the simulator).
     dr = results[('straight', 'pid', 'dead_reckoning')]
     assert dr[0]['rms_cross_track'] != dr[1]['rms_cross_track']
+
+
+def test_a_run_that_fails_is_reported_with_its_error_and_the_others_are_kept(tmp_path):
+    config = CompareConfig(scenarios=('straight',), controllers=('pid', 'no_such_controller'),
+                           estimators=('truth',), seeds=2)
+    results = run_suite(config, workers=2)
+    assert [r['reason'] for r in results[('straight', 'pid', 'truth')]] == ['goal_reached'] * 2
+    failed = results[('straight', 'no_such_controller', 'truth')]
+    assert [r['reason'] for r in failed] == [FAILED] * 2
+    assert all(math.isnan(r[k]) for r in failed for k in METRICS)
+    assert failed_runs(results) == [(('straight', 'no_such_controller', 'truth'), seed, failed[0]['error'])
+                                    for seed in (1, 2)]
+    assert 'no_such_controller' in failed[0]['error']
+    text = write_report(results, config, tmp_path / 'compare.md', 1.0, '2 processes')
+    assert '## Failed runs' in text
+    assert f'| straight | no_such_controller | truth | 2 | {failed[0]["error"]} |' in text
+    assert '| no_such_controller | nan +- nan (nan, 2 failed) |' in text

@@ -15,6 +15,15 @@ _COMPILED_IN = ('.', 'estimation', 'sim')
 _IMPORT = re.compile(r'^from diffbot\.([\w.]+) import ([\w, ()]+)', re.M)
 
 
+def source_dir():
+    """The folder the package's modules are imported from, a Path (None if not found).
+
+    In a catkin workspace this file is run by devel's stand-in package, whose ``__path__`` leads
+    on to that folder.
+    """
+    return next((Path(p).resolve() for p in __path__ if (Path(p) / 'kinematics.py').is_file()), None)
+
+
 def _compiled_sources(here: Path) -> list:
     """The modules compiled code is made from: those that use numba, and the diffbot modules
     they import (the functions and constants the kernels take from them)."""
@@ -46,9 +55,7 @@ def _drop_stale_numba_caches() -> None:
     """
     if 'NUMBA_CACHE_DIR' in os.environ:
         return
-    # the sources: in a catkin workspace this file is run by devel's stand-in package, whose
-    # __path__ leads on to the folder the modules are imported from
-    here = next((Path(p).resolve() for p in __path__ if (Path(p) / 'kinematics.py').is_file()), None)
+    here = source_dir()
     if here is None or not os.access(here, os.W_OK):
         return
     stamp = hashlib.sha1()

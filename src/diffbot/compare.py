@@ -1,4 +1,5 @@
-"""Every controller on every estimator over a scenario suite and many seeds, in parallel.
+"""Every controller on every estimator over a scenario suite and many seeds, in parallel: on this
+machine's cores or on a dask cluster (diffbot.distributed), each closed-loop run one task.
 
 The paper claims LQR with the EKF tracks "significantly" better than PID with dead reckoning; this
 measures it. Results: docs/results/compare.md (mean +- std of each metric per cell) and plots.
@@ -6,8 +7,6 @@ measures it. Results: docs/results/compare.md (mean +- std of each metric per ce
 from __future__ import annotations
 
 import math
-import os
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -16,9 +15,11 @@ from typing import Sequence
 import numpy as np
 
 from diffbot import config as cfg
+from diffbot.distributed import LocalPool, TaskFailure
 
 METRICS = ('rms_cross_track', 'max_cross_track', 'final_distance_to_goal', 'completion_time',
            'control_effort', 'estimation_rmse')
+FAILED = 'failed'     # the end reason of a run that failed on each of its tries
 
 
 @dataclass(frozen=True)
@@ -60,15 +61,30 @@ def _configs():
     return load_control_config(), load_estimation_config()
 
 
-def _run_one(job):
-    """One closed-loop run of the suite: job = (scenario, controller, estimator, seed)."""
+@dataclass(frozen=True)
+class SuiteInputs:
+    """What the runs of a suite read. scenarios: by name, (Scenario, its Trajectory);
+    control, estimation: the ControlConfig and EstimationConfig every run uses."""
+    scenarios: dict
+    control: object
+    estimation: object
+
+
+def suite_inputs(config: CompareConfig) -> SuiteInputs:
+    """The suite's scenarios, trajectories and configurations, from the files (config/)."""
+    control, estimation = _configs()
+    return SuiteInputs({s: (_scenario(s), _trajectory(s)) for s in config.scenarios}, control, estimation)
+
+
+def run_job(job, inputs: SuiteInputs) -> tuple[dict, str]:
+    """One closed-loop run of the suite, job = (scenario, controller, estimator, seed): its METRICS
+    and why it ended."""
     from diffbot.closed_loop import run_closed_loop
     scenario, controller, estimator, seed = job
-    control, estimation = _configs()
-    result = run_closed_loop(_scenario(scenario), controller, estimator, seed=seed,
-                             control_config=control, estimation_config=estimation,
-                             trajectory=_trajectory(scenario))
-    return job, {k: result.metrics[k] for k in METRICS}, result.reason
+    spec, trajectory = inputs.scenarios[scenario]
+    result = run_closed_loop(spec, controller, estimator, seed=seed, control_config=inputs.control,
+                             estimation_config=inputs.estimation, trajectory=trajectory)
+    return {k: result.metrics[k] for k in METRICS}, result.reason
 
 
 def suite_jobs(config: CompareConfig) -> list[tuple[str, str, str, int]]:
@@ -83,32 +99,43 @@ def suite_jobs(config: CompareConfig) -> list[tuple[str, str, str, int]]:
             for e in config.estimators for seed in range(1, config.seeds + 1)]
 
 
-def run_suite(config: CompareConfig, workers: int | None = None, progress=None) -> dict:
-    """{(scenario, controller, estimator): [metrics dict per seed, in seed order]}, each with
-    the run's end reason.
+def run_suite(config: CompareConfig, workers: int | None = None, progress=None, runner=None) -> dict:
+    """{(scenario, controller, estimator): [metrics dict per seed, in seed order]}, each with the
+    run's end reason; a run that failed (diffbot.distributed.TaskFailure) has NaN metrics,
+    reason FAILED and its 'error'.
 
-    The runs go one at a time to a pool of ``workers`` processes (default: every core), each
-    taking the next run as soon as it is done with one. What every run shares is loaded before
-    the pool starts, so forked workers (Linux) begin with it: the closed loop's modules, the
-    scenarios, their trajectories, the configurations and the numba kernels.
+    The runs go one at a time to ``runner`` (diffbot.distributed; default: a LocalPool of
+    ``workers`` processes, every core by default), each process taking the next run as soon as
+    it is done with one; ``progress(done, total)`` is called as each run completes. What every
+    run reads (SuiteInputs) is sent once to each process. The kernels are loaded before a local
+    pool starts, so forked processes begin with them.
     """
     from diffbot.estimation.pipeline import compile_all
     from diffbot.sim import plant
     jobs = suite_jobs(config)
-    _configs()
+    inputs = suite_inputs(config)
     plant.compile_all()
     compile_all()
-    workers = workers or os.cpu_count() or 1
+    runner = LocalPool(workers) if runner is None else runner
     by_seed: dict = {}
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        for done, (job, metrics, reason) in enumerate(pool.map(_run_one, jobs), 1):
-            by_seed[job] = {**metrics, 'reason': reason}
-            if progress is not None:
-                progress(done, len(jobs))
+    for done, (i, outcome) in enumerate(runner.completed(run_job, jobs, inputs), 1):
+        if isinstance(outcome, TaskFailure):
+            by_seed[jobs[i]] = {**dict.fromkeys(METRICS, math.nan), 'reason': FAILED, 'error': outcome.error}
+        else:
+            metrics, reason = outcome
+            by_seed[jobs[i]] = {**metrics, 'reason': reason}
+        if progress is not None:
+            progress(done, len(jobs))
     results: dict = {}
     for job in sorted(by_seed, key=lambda j: j[3]):
         results.setdefault(job[:3], []).append(by_seed[job])
     return results
+
+
+def failed_runs(results: dict) -> list[tuple[tuple, int, str]]:
+    """((scenario, controller, estimator), seed, error) of every run that failed."""
+    return [(cell, seed, run['error']) for cell, runs in results.items()
+            for seed, run in enumerate(runs, 1) if run['reason'] == FAILED]
 
 
 def _stats(runs: Sequence[dict], key: str) -> tuple[float, float]:
@@ -132,13 +159,14 @@ def targets(results: dict, scenario: str = 'paper') -> list[tuple[str, float, fl
     return [(text, ratio, bound, bool(ratio <= bound)) for text, ratio, bound in rows]
 
 
-def write_report(results: dict, config: CompareConfig, out_md: Path, elapsed: float, workers: int) -> str:
-    """Markdown: a table per scenario (rows controllers, columns estimators), targets, figures."""
+def write_report(results: dict, config: CompareConfig, out_md: Path, elapsed: float, where: str) -> str:
+    """Markdown: a table per scenario (rows controllers, columns estimators), targets, the failed
+    runs with their errors, figures. where: what ran the runs ('2 processes', ...)."""
     lines = ['# Controller x estimator comparison', '',
              f'Generated by `python -m diffbot compare`: {len(config.scenarios)} scenarios x '
              f'{len(config.controllers)} controllers x {len(config.estimators)} estimators x '
              f'{config.seeds} seeds = {sum(len(v) for v in results.values())} closed-loop runs in '
-             f'{elapsed:.0f} s on {workers} processes. Each cell: mean +- std over the seeds. '
+             f'{elapsed:.0f} s on {where}. Each cell: mean +- std over the seeds. '
              'Cross-track error is that of the true pose (ground truth), in cm.', '']
     lines += ['## Targets (paper scenario)', '', '| target | measured ratio | bound | met |', '|---|---|---|---|']
     for text, ratio, bound, met in targets(results):
@@ -153,10 +181,17 @@ def write_report(results: dict, config: CompareConfig, out_md: Path, elapsed: fl
                 runs = results.get((scenario, c, e), [])
                 m, s = _stats(runs, 'rms_cross_track')
                 f, _ = _stats(runs, 'final_distance_to_goal')
-                failed = sum(r['reason'] != 'goal_reached' for r in runs)
-                note = f', {failed}/{len(runs)} not at goal' if failed else ''
+                failed = sum(r['reason'] == FAILED for r in runs)
+                away = sum(r['reason'] not in ('goal_reached', FAILED) for r in runs)
+                note = (f', {away}/{len(runs)} not at goal' if away else '') + (f', {failed} failed' if failed else '')
                 cells.append(f'{m * 100:.2f} +- {s * 100:.2f} ({f * 100:.1f}{note})')
             lines.append(f'| {c} | ' + ' | '.join(cells) + ' |')
+    failures = failed_runs(results)
+    if failures:
+        lines += ['', '## Failed runs', '', f'{len(failures)} runs failed twice (tried, then retried once); '
+                  'the cells above are over the other seeds.', '',
+                  '| scenario | controller | estimator | seed | error |', '|---|---|---|---|---|']
+        lines += [f'| {s} | {c} | {e} | {seed} | {error.replace("|", "/")} |' for (s, c, e), seed, error in failures]
     text = '\n'.join(lines) + '\n'
     out_md.parent.mkdir(parents=True, exist_ok=True)
     out_md.write_text(text)

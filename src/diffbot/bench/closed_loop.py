@@ -10,7 +10,7 @@ import numpy as np
 
 from diffbot.bench.figures import RESULTS, BenchSize, Figure, Ratio, cpu
 from diffbot.closed_loop import STANDSTILL, run_closed_loop
-from diffbot.compare import _run_one, load_compare_config
+from diffbot.compare import load_compare_config, run_job, suite_inputs
 from diffbot.sim.scenario import load_scenario
 
 
@@ -32,6 +32,7 @@ def bench_compare(size: BenchSize) -> tuple[list, list]:
     a sample of its runs here (CPU time per run x runs / cores)."""
     figures = []
     config = load_compare_config()
+    inputs = suite_inputs(config)
     jobs = [(s, c, e, 1) for s in config.scenarios for c in config.controllers for e in config.estimators]
     total = len(jobs) * config.seeds
     cores = os.cpu_count() or 1
@@ -41,7 +42,7 @@ def bench_compare(size: BenchSize) -> tuple[list, list]:
                      note=', '.join('/'.join(map(str, j[:3])) for j in sample))
     for job in sample:
         t0 = cpu()
-        _run_one(job)
+        run_job(job, inputs)
         per_run.samples.append(cpu() - t0)
     estimate = Figure('compare', f'whole suite, estimated: {total} runs on {cores} processes', 'min',
                       [s * total / cores / 60.0 for s in per_run.samples],

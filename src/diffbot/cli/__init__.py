@@ -10,7 +10,8 @@ import importlib
 import sys
 
 #: subcommand -> the module that defines its parser (``add_parsers``) and runs it.
-SUBCOMMANDS = {'demo': 'diffbot.cli.demo', 'replay': 'diffbot.cli.replay', 'sim': 'diffbot.cli.sim',
+SUBCOMMANDS = {'demo': 'diffbot.cli.demo', 'replay': 'diffbot.cli.replay',
+               'replay-many': 'diffbot.cli.replay_many', 'sim': 'diffbot.cli.sim',
                'compare': 'diffbot.cli.compare', 'bench': 'diffbot.cli.bench',
                'check-imu': 'diffbot.cli.check_hw', 'check-encoders': 'diffbot.cli.check_hw',
                'check-motors': 'diffbot.cli.check_hw'}

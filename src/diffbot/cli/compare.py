@@ -2,12 +2,12 @@
 from __future__ import annotations
 
 import dataclasses
-import os
 import sys
 import time
 from pathlib import Path
 
 from diffbot import config as cfg
+from diffbot.cli.runner import add_runner_arguments, open_runner
 
 
 def add_parsers(sub) -> None:
@@ -18,12 +18,15 @@ def add_parsers(sub) -> None:
     p.add_argument('--seeds', type=int, default=None, help='override the number of seeds')
     p.add_argument('--scenarios', default=None, help='comma-separated scenario names (override)')
     p.add_argument('--out', default='docs/results', help='output folder (default docs/results)')
-    p.add_argument('--workers', type=int, default=None, help='processes (default: every core)')
+    add_runner_arguments(p, 'closed-loop run')
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    from diffbot.compare import load_compare_config, plot_results, run_suite, write_report
+    """Exit code 0: every run done; 1: the report is written but some runs failed (listed in it);
+    2: bad arguments or configuration, or the scheduler could not be used."""
+    from diffbot.compare import failed_runs, load_compare_config, plot_results, run_suite, write_report
+    from diffbot.distributed import Progress
     try:
         config = load_compare_config(args.config)
         if args.seeds is not None:
@@ -33,21 +36,25 @@ def run(args) -> int:
         from diffbot.sim.scenario import load_scenario
         for name in config.scenarios:
             load_scenario(name)
-    except (cfg.ConfigError, ValueError) as exc:
+        runner = open_runner(args)
+    except (cfg.ConfigError, ValueError, ConnectionError) as exc:
         print(f'diffbot compare: error: {exc}', file=sys.stderr)
         return 2
-    workers = args.workers or os.cpu_count() or 1
     start = time.monotonic()
-
-    def progress(done, total):
-        if sys.stderr.isatty():
-            print(f'\rcompare: {done}/{total} runs', end='', file=sys.stderr, flush=True)
-
-    results = run_suite(config, workers, progress)
+    progress = Progress('compare', 'run')
+    with runner:
+        try:
+            results = run_suite(config, progress=progress, runner=runner)
+        finally:
+            progress.close()
     elapsed = time.monotonic() - start
     out = Path(args.out)
-    text = write_report(results, config, out / 'compare.md', elapsed, workers)
+    text = write_report(results, config, out / 'compare.md', elapsed, runner.description)
     plot_results(results, config, out / 'compare.png')
     print(text)
     print(f'wrote {out}/compare.md and compare.png ({elapsed:.0f} s)')
+    failures = failed_runs(results)
+    if failures:
+        print(f'diffbot compare: {len(failures)} runs failed (listed in {out}/compare.md)', file=sys.stderr)
+        return 1
     return 0

@@ -37,10 +37,18 @@ def add_parsers(sub) -> None:
                        description='Replay a ROS 1 bag through the estimators and write estimates.csv, '
                                    'metrics.json and trajectory.png.')
     p.add_argument('bag', help='ROS 1 bag file')
-    p.add_argument('--estimator', default='all', choices=list(ESTIMATORS) + ['all'],
-                   help='which estimator(s) to run (default: all)')
     p.add_argument('--out', default='out/replay', help='output folder (default: out/replay)')
     p.add_argument('--force', action='store_true', help='overwrite existing outputs')
+    add_settings_arguments(p)
+    p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    p.set_defaults(func=run)
+
+
+def add_settings_arguments(p) -> None:
+    """The flags that say how to replay a bag: estimators, topics, sensors, robot, configuration
+    (read by ``settings_from_args``)."""
+    p.add_argument('--estimator', default='all', choices=list(ESTIMATORS) + ['all'],
+                   help='which estimator(s) to run (default: all)')
     p.add_argument('--joint-states-topic', default='/joint_states')
     p.add_argument('--imu-topic', default='/imu/data')
     p.add_argument('--cmd-topic', default='/cmd_vel')
@@ -55,8 +63,11 @@ def add_parsers(sub) -> None:
     p.add_argument('--robot', default=None, metavar='FILE', help='robot geometry YAML (default config/robot.yaml)')
     p.add_argument('--config', default=None, metavar='FILE',
                    help='estimation YAML (default config/estimation.yaml)')
-    p.add_argument('--no-progress', action='store_true', help='no progress bar')
-    p.set_defaults(func=run)
+
+
+def chosen_estimators(args) -> list:
+    """The estimators --estimator names ('all': every one)."""
+    return list(ESTIMATORS) if args.estimator == 'all' else [args.estimator]
 
 
 def _error(message: str) -> int:
@@ -71,8 +82,9 @@ def _parse_mount(text: str) -> MountConfig:
         raise cfg.ConfigError(f'--imu-mount: {exc}') from None
 
 
-def _setup(args) -> tuple:
-    """Topics, estimation config and mount from the flags and the optional --sensors file."""
+def settings_from_args(args) -> tuple:
+    """(geometry, estimation config, topics, mount) from the flags of ``add_settings_arguments``
+    and the optional --sensors file. Raises cfg.ConfigError for a bad file or flag."""
     geometry = load_geometry(args.robot)
     config = load_estimation_config(args.config)
     setup = SensorSetup(odom_topic=args.odom_topic or '', imu_topic=args.imu_topic,
@@ -100,12 +112,11 @@ def _setup(args) -> tuple:
 def run(args) -> int:
     out = Path(args.out)
     try:
-        geometry, config, topics, mount = _setup(args)
+        geometry, config, topics, mount = settings_from_args(args)
         check_outputs(out, args.force)
     except (cfg.ConfigError, ValueError, OutputExists) as exc:
         return _error(str(exc))
-    estimators = list(ESTIMATORS) if args.estimator == 'all' else [args.estimator]
-    result = run_replay(args.bag, estimators, topics, geometry, config, mount, imu_frame=args.imu_frame,
+    result = run_replay(args.bag, chosen_estimators(args), topics, geometry, config, mount, imu_frame=args.imu_frame,
                         progress=not args.no_progress)
     wrote_any = any(len(t.rows) for t in result.tracks.values())
     if wrote_any or result.error is None:
