@@ -24,11 +24,12 @@ that says so instead of computing other numbers.
 """
 from __future__ import annotations
 
+import concurrent.futures
 import hashlib
 import os
 import platform
 import uuid
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from functools import lru_cache
@@ -125,31 +126,28 @@ class LocalPool(_Runner):
 
     def completed(self, fn: Callable, items: Sequence, shared=None) -> Iterator[tuple[int, object]]:
         tries = [0] * len(items)
-        queue = list(range(len(items)))
-        running: dict = {}             # future: (index, the pool running it)
+        todo = list(range(len(items)))
         pool = None
         try:
-            while queue or running:
+            while todo:                        # a pass over the tasks, then one over their retries
                 if pool is None:
                     pool = ProcessPoolExecutor(self.workers, initializer=_share, initargs=(shared,))
-                for i in queue:
-                    running[pool.submit(_call_shared, fn, items[i])] = i, pool
-                queue = []
-                done, _ = wait(running, return_when=FIRST_COMPLETED)
-                for future in done:
-                    i, ran_in = running.pop(future)
+                futures = {pool.submit(_call_shared, fn, items[i]): i for i in todo}
+                todo = []
+                for future in concurrent.futures.as_completed(futures):
+                    i = futures[future]
                     exc = future.exception()
                     if exc is None:
                         yield i, future.result()
                         continue
-                    if isinstance(exc, BrokenProcessPool) and ran_in is pool:
+                    if isinstance(exc, BrokenProcessPool) and pool is not None:
                         pool.shutdown(wait=False)      # each of its tasks ends with this error
                         pool = None
                     tries[i] += 1
                     if tries[i] > RETRIES:
                         yield i, TaskFailure(describe(exc))
                     else:
-                        queue.append(i)
+                        todo.append(i)
         finally:
             if pool is not None:
                 pool.shutdown(cancel_futures=True)
