@@ -93,6 +93,8 @@ class _Runner:
     description = ''
 
     def completed(self, fn: Callable, items: Sequence, shared=None) -> Iterator[tuple[int, object]]:
+        """Run fn(item, shared) for every item; yield (index in items, outcome) as each finishes,
+        the outcome being what fn returned or a TaskFailure. Each runner implements it."""
         raise NotImplementedError
 
     def close(self) -> None:
