@@ -80,7 +80,7 @@ def test_estimators_stay_finite_and_positive_definite_on_any_input(seq, name):
     if pipeline.latest() is not None:
         _check(pipeline.latest())
     if name == 'ekf':
-        P = pipeline.estimator.filter.P
+        P = pipeline.P
         assert np.all(np.linalg.eigvalsh(P) > 0)
 
 
