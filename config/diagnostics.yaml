@@ -21,3 +21,8 @@ pose:                  # the controller's estimate
   min_rate: 10.0
   stale_after: 0.2
   silent_after: 0.5
+clock_offset:          # the robot's clock against this computer's (diffbot.clock_offset; docs/ros.md, "Clocks")
+  window: 5.0          # s over which the smallest delay from a reading's stamp to its arrival is taken
+  min_readings: 10     # readings in the window before the offset is judged
+  warn_above: 0.05     # s: WARN
+  error_above: 0.25    # s: ERROR, and the controller holds the robot still

@@ -10,7 +10,9 @@ test gets its own master on a free port, and the graph's results come back throu
 - ``free_port()``, ``Roscore``, ``RosLaunch``: a master and launch files, on this host or inside
   a network namespace.
 - ``netns_pair()``: two network namespaces joined by a veth pair (addresses only inside them),
-  deleted on exit together with every process left in them.
+  deleted on exit together with every process left in them; ``two_hosts()`` adds the master in
+  the laptop's and the environments of both sides.
+- ``faketime()``: an environment whose processes see the wall clock shifted (libfaketime).
 - ``Xvfb``: a virtual display on a free number.
 - ``scrub_drift``: the position error dead reckoning builds up on a path from tyre scrub.
 """
@@ -21,6 +23,7 @@ import os
 import signal
 import subprocess
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator, Optional
 
@@ -103,11 +106,16 @@ def _ip(*args: str) -> None:
     subprocess.run(['ip', *args], check=True, capture_output=True, timeout=10)
 
 
-def _delete_netns(name: str) -> None:
+def kill_in_netns(name: str) -> None:
+    """SIGKILL every process left in network namespace ``name`` (ones the test started there)."""
     pids = subprocess.run(['ip', 'netns', 'pids', name], capture_output=True, text=True).stdout.split()
     for pid in pids:
         with contextlib.suppress(ProcessLookupError, ValueError):
             os.kill(int(pid), signal.SIGKILL)
+
+
+def _delete_netns(name: str) -> None:
+    kill_in_netns(name)
     subprocess.run(['ip', 'netns', 'delete', name], capture_output=True)
 
 
@@ -137,6 +145,54 @@ def netns_pair(subnet: str = '10.231.7') -> Iterator[tuple[tuple[str, str], tupl
         for ns in (a, b):
             _delete_netns(ns)
         subprocess.run(['ip', 'link', 'delete', veth_a], capture_output=True)   # if not moved yet
+
+
+@dataclass(frozen=True)
+class TwoHosts:
+    """The robot's and the laptop's namespaces of ``two_hosts``: name, address and the ROS
+    environment of each (ROS_IP its own address, ROS_MASTER_URI the laptop's master)."""
+    robot_ns: str
+    robot_ip: str
+    robot_env: dict
+    laptop_ns: str
+    laptop_ip: str
+    laptop_env: dict
+
+
+@contextlib.contextmanager
+def two_hosts(tmp: Path, subnet: str, port: int = 11311) -> Iterator[TwoHosts]:
+    """``netns_pair(subnet)`` with a roscore on ``port`` in the laptop's namespace (inside fresh
+    namespaces every port is free); logs under ``tmp``. Everything is stopped and removed on exit."""
+    with netns_pair(subnet) as ((robot_ns, robot_ip), (laptop_ns, laptop_ip)):
+        laptop_env = graph_environment(port, laptop_ip, tmp / 'laptop')
+        robot_env = graph_environment(port, robot_ip, tmp / 'robot', master_ip=laptop_ip)
+        core = Roscore(port, laptop_env, tmp / 'roscore.log', netns=laptop_ns)
+        try:
+            core.wait_online()
+            yield TwoHosts(robot_ns, robot_ip, robot_env, laptop_ns, laptop_ip, laptop_env)
+        finally:
+            core.stop()
+
+
+# ------------------------------------------------------------------------------- clocks
+FAKETIME_LIBS = sorted(Path('/usr/lib').glob('*/faketime/libfaketime.so.1'))
+
+
+def faketime(env: dict, offset: float) -> dict:
+    """``env`` for processes whose clock is ``offset`` s ahead of the true one (negative:
+    behind): Debian's libfaketime preloaded with FAKETIME="+offset" and NO_FAKE_STAT (the
+    settings measured to work with rospy and roslaunch; the monotonic clock stays faked too, as
+    Python's time.sleep needs).
+
+    The faked monotonic clock reads like the wall clock, and Python's timed waits
+    (Event.wait(t), Thread.join(t), Lock.acquire(timeout=t)) take their deadline from it but
+    wait on the true one (sem_clockwait, which the library does not intercept): they wait until
+    woken. Nodes run, but rospy's shutdown joins its threads that way and never ends; stop such
+    a launch with a short grace and ``kill_in_netns`` what is left."""
+    if not FAKETIME_LIBS:
+        raise RuntimeError('libfaketime.so.1 not found: install Debian\'s faketime package '
+                           '(scripts/setup.sh does)')
+    return {**env, 'LD_PRELOAD': str(FAKETIME_LIBS[0]), 'FAKETIME': f'{offset:+g}', 'NO_FAKE_STAT': '1'}
 
 
 # ------------------------------------------------------------------------------- Xvfb

@@ -6,9 +6,9 @@ laptop; the bag is recorded on the laptop, so every sensor message in it crossed
 so did every command. The closed loop must do as well as on one machine (test_ros_graph.py).
 """
 from diffbot.cli.demo import read_run, to_world, tracking_metrics
-from diffbot.ros.launcher import Roscore, RosLaunch
+from diffbot.ros.launcher import RosLaunch
 from diffbot.trajectory import load_trajectory
-from rosgraph_helpers import graph_environment, launch_and_wait, netns_pair, ros_environment
+from rosgraph_helpers import launch_and_wait, ros_environment, two_hosts
 
 RTF = 2.0
 PORT = 11311            # inside fresh namespaces every port is free
@@ -18,25 +18,18 @@ def test_closed_loop_completes_the_paper_trajectory_across_the_link(tmp_path):
     ros_environment()
     trajectory = load_trajectory('paper')
     bag = tmp_path / 'laptop.bag'
-    with netns_pair() as ((robot_ns, robot_ip), (laptop_ns, laptop_ip)):
-        laptop_env = graph_environment(PORT, laptop_ip, tmp_path / 'laptop')
-        robot_env = graph_environment(PORT, robot_ip, tmp_path / 'robot', master_ip=laptop_ip)
-        core = Roscore(PORT, laptop_env, tmp_path / 'roscore.log', netns=laptop_ns)
+    with two_hosts(tmp_path, '10.231.7', PORT) as hosts:
+        plant = RosLaunch('plant.launch', {'sim': True, 'real_time_factor': RTF}, hosts.robot_env,
+                          tmp_path / 'plant.log', netns=hosts.robot_ns)
         try:
-            core.wait_online()
-            plant = RosLaunch('plant.launch', {'sim': True, 'real_time_factor': RTF}, robot_env,
-                              tmp_path / 'plant.log', netns=robot_ns)
-            try:
-                launch_and_wait('controller.launch', {'sim': True, 'record': True, 'bag': bag,
-                                                      'exit_when_done': True},
-                                laptop_env, tmp_path / 'controller.log',
-                                40.0 + 2.0 * (trajectory.duration + 10.0) / RTF, netns=laptop_ns)
-                assert not plant.died_nodes(), plant.output()[-3000:]
-                assert f'ROS_MASTER_URI=http://{laptop_ip}:{PORT}' in plant.output()
-            finally:
-                plant.stop()
+            launch_and_wait('controller.launch', {'sim': True, 'record': True, 'bag': bag,
+                                                  'exit_when_done': True},
+                            hosts.laptop_env, tmp_path / 'controller.log',
+                            40.0 + 2.0 * (trajectory.duration + 10.0) / RTF, netns=hosts.laptop_ns)
+            assert not plant.died_nodes(), plant.output()[-3000:]
+            assert f'ROS_MASTER_URI=http://{hosts.laptop_ip}:{PORT}' in plant.output()
         finally:
-            core.stop()
+            plant.stop()
     run = read_run(bag)
     metrics = tracking_metrics(trajectory, to_world(trajectory.start_pose(), run.truth))
     assert len(run.truth) > 100          # the plant's ground truth reached the laptop

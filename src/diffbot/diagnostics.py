@@ -109,6 +109,34 @@ class SensorHealthConfig:
 
 
 @dataclass(frozen=True)
+class ClockOffsetConfig:
+    """How far the robot's clock may be from this computer's (section ``clock_offset``; the
+    measurement is diffbot.clock_offset's).
+
+    window: s of arrival time over which the smallest delay from a reading's stamp to its
+      arrival is taken (the offset plus the link's smallest latency).
+    min_readings: readings in the window before the offset is judged (the first few of a
+      connection can be late).
+    warn_above, error_above: s; an offset of a larger magnitude is WARN, ERROR. At ERROR the
+      controller holds the robot still: the default is half its pose_timeout (0.5 s), past which
+      the stamps' error hides a stale estimate or eats most of the margin before one is stale.
+    """
+    window: float = 5.0
+    min_readings: int = 10
+    warn_above: float = 0.05
+    error_above: float = 0.25
+
+    def __post_init__(self):
+        if not (self.window > 0.0 and math.isfinite(self.window)):
+            raise ValueError(f'window must be a positive number of seconds, got {self.window!r}')
+        if self.min_readings < 1:
+            raise ValueError(f'min_readings must be at least 1, got {self.min_readings!r}')
+        if not 0.0 < self.warn_above <= self.error_above:
+            raise ValueError(f'need 0 < warn_above <= error_above, got {self.warn_above!r} and '
+                             f'{self.error_above!r}')
+
+
+@dataclass(frozen=True)
 class DiagnosticsConfig:
     """The ``diagnostics`` configuration: how often nodes report and each stream's thresholds.
 
@@ -116,6 +144,7 @@ class DiagnosticsConfig:
     published at once). clock_stall: s of wall time without the ROS clock advancing before it
     counts as stopped (under use_sim_time: the simulated plant or the link is gone).
     joint_states, imu, odometry, cmd_vel: the estimators' inputs. pose: the controller's input.
+    clock_offset: the robot's clock against this computer's (ClockOffsetConfig).
 
     Defaults for the paper's robot: encoders at 100 Hz and the IMU at 250 Hz (the simulator's
     rates; the warnings start at a fifth of them, a silence of 50 and 125 readings is an
@@ -133,6 +162,7 @@ class DiagnosticsConfig:
     odometry: SensorHealthConfig = SensorHealthConfig(min_rate=5.0)
     cmd_vel: SensorHealthConfig = SensorHealthConfig(stale_after=math.inf, silent_after=math.inf)
     pose: SensorHealthConfig = SensorHealthConfig(min_rate=10.0, stale_after=0.2, silent_after=0.5)
+    clock_offset: ClockOffsetConfig = ClockOffsetConfig()
 
     def __post_init__(self):
         if not (self.period > 0.0 and math.isfinite(self.period)):

@@ -37,6 +37,12 @@ The estimate is in odom; the trajectory in world. world -> odom is the trajector
 Holding still. The controller commands zero and does not step its law while
 - the newest estimate is older than ``pose_timeout`` (message time): the estimator, its sensors
   or the link to the robot are gone; it drives again on the first fresh estimate;
+- off simulated time, the estimates' stamps (the robot's clock) and this node's clock disagree
+  by more than ``diagnostics.clock_offset.error_above`` (diffbot.clock_offset: the smallest
+  delay from stamp to arrival): the estimate's age and the estimators' order of readings and
+  commands would be wrong; the status and /diagnostics ('clock offset', ERROR) say so and how to
+  synchronise the clocks (docs/ros.md, "Clocks"); it drives again once they agree, and it
+  waits for the first ``min_readings`` estimates before it judges them;
 - the ROS master cannot be reached, or was restarted and no longer knows this node (then for
   good: nothing could reconnect after another fault; the status says to restart the launches);
 - under use_sim_time, the ROS clock stands still for ``diagnostics.clock_stall`` s of wall time
@@ -72,6 +78,7 @@ from geometry_msgs.msg import PoseStamped, Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Path
 from std_msgs.msg import String
 
+from diffbot.clock_offset import ClockOffsetMonitor
 from diffbot.control import CONTROLLERS, ControlConfig, make_controller
 from diffbot.diagnostics import ClockMonitor, Health, Level, SensorMonitor
 from diffbot.kinematics import RobotGeometry
@@ -93,6 +100,7 @@ ANNOUNCE_AFTER = 5.0       # s of ROS time; after a hold this long /cmd_vel is a
 ANNOUNCE_PERIOD = 2.0      # s of wall time between announcements while subscribers are missing
 ANNOUNCE_TIMES = 10        # announcements after one hold at most
 PROGRESS_PARAM = '~progress'
+CLOCK_OFFSET = 'holding: the robot\'s clock and this computer\'s disagree'
 CLOCK_STOPPED = ('holding: the ROS clock has stopped: under use_sim_time it comes from /clock, '
                  'which the simulated plant publishes; is the plant running and the link to it up?')
 
@@ -137,6 +145,9 @@ class ControllerNode:
         self.path_pub = publisher(ros.topics.driven_path, Path, queue_size=2)
         self.status_pub = publisher(ros.topics.controller_status, String, queue_size=2, latch=True)
         self.watchdog = ReachableWatchdog(ros.watchdog.period, ros.watchdog.checks)
+        # the robot's clock against this one's, from the estimates' stamps (acted on off sim time)
+        self.clock_offset = ClockOffsetMonitor(f'the pose estimates on {rospy.resolve_name(ros.topics.dead_reckoning)}',
+                                               diagnostics.clock_offset)
         self.pose_sub = self.watchdog.subscribe(ros.topics.dead_reckoning, rospy.AnyMsg, self.on_pose, q)
         self.pose_monitor = SensorMonitor(self.pose_sub.resolved_name, diagnostics.pose,
                                           'is the estimator running, and are its sensors arriving '
@@ -144,6 +155,7 @@ class ControllerNode:
         self.master = MasterMonitor(rospy.get_name())
         self.clock = (ClockMonitor(diagnostics.clock_stall, CLOCK_JUMP)
                       if rospy.get_param('/use_sim_time', False) else None)
+        self.check_clock_offset = self.clock is None
         self.diagnostics = DiagnosticsPublisher(diagnostics.period, self.name)
         self.watchdog.start()
         self._resume_progress()
@@ -167,11 +179,18 @@ class ControllerNode:
             rospy.logwarn_throttle(10.0, f'pose estimate rejected ({self.rejected} so far): {exc.detail}')
             return
         self.pose_monitor.reading(now, est.stamp)
+        self.clock_offset.reading(now, est.stamp)
         with self._lock:
             self._estimate = est
 
     # -------------------------------------------------------------------- control
     def on_timer(self, event) -> None:
+        try:
+            self._step()
+        except rospy.ROSException:             # publishing while shutting down
+            pass
+
+    def _step(self) -> None:
         now = rospy.get_time()
         with self._lock:
             if self._last_step is not None and now < self._last_step - CLOCK_JUMP:
@@ -184,6 +203,14 @@ class ControllerNode:
             return self._after_end(now)
         if est is None:
             return self._hold(now, 'waiting for a pose estimate')
+        if self.check_clock_offset:
+            if math.isnan(self.clock_offset.offset(now)):    # too few estimates to judge their stamps
+                return self._hold(now, 'waiting for a pose estimate')
+            if self.clock_offset.level(now) == Level.ERROR:
+                rospy.logwarn_throttle(5.0, self.clock_offset.health(now).message)
+                return self._hold(now, f'{CLOCK_OFFSET}: {self.clock_offset.summary(now)} (see '
+                                       f'/diagnostics, clock offset); synchronise the clocks '
+                                       f'(chrony, docs/ros.md)')
         age = now - est.stamp
         if age < -CLOCK_JUMP:                  # from before the clock jumped back
             with self._lock:
@@ -321,7 +348,8 @@ class ControllerNode:
         status = self._status
         if status == 'running' or status.startswith('done'):
             level = Level.OK
-        elif status.startswith('error') or (status.startswith('holding') and self._fault is not None) \
+        elif status.startswith(('error', CLOCK_OFFSET)) \
+                or (status.startswith('holding') and self._fault is not None) \
                 or (self.clock is not None and self.clock.is_stalled(wall)):
             level = Level.ERROR
         else:
@@ -333,8 +361,7 @@ class ControllerNode:
                   ('held_s', f'{self._paused + (now - self._hold_since if self._hold_since is not None else 0.0):.1f}'))
         stalled = self.clock.stalled_for(wall) if self.clock is not None and self.clock.is_stalled(wall) else 0.0
         out = [Health('control', level, message, values), self.pose_monitor.health(now + stalled), master]
-        if self.clock is not None:
-            out.append(self.clock.health(wall))
+        out.append(self.clock.health(wall) if self.clock is not None else self.clock_offset.health(now))
         return out
 
     def _announce_cmd_vel(self) -> None:

@@ -51,6 +51,11 @@ covariance grows, ERROR with none. They are published on /diagnostics every
 frozen (the same values again and again) are not fused (counted as rejected ``imu/frozen``);
 readings at the sensor's range (clipped) are reported and left to the filter's gate, which
 rejects a rate that disagrees with the encoders (the orientation of such a reading is good).
+Off simulated time the node also reports the offset between the clock that stamps the sensor
+readings (the robot's) and its own, from their arrival times (diffbot.clock_offset, 'clock
+offset'; under use_sim_time it reports its ROS clock instead, since every node then runs on the
+one /clock). The readings are fed with their stamps as they are: the controller holds the robot
+while the offset is at ERROR (docs/ros.md, "Clocks").
 
 A clock that jumps back (a simulation restarted, a bag played in a loop: ROS time and the
 readings' stamps both go back by more than ``ekf.clock_jump_back``) starts the estimate over:
@@ -72,6 +77,7 @@ from geometry_msgs.msg import PoseWithCovarianceStamped, Twist
 from nav_msgs.msg import Odometry
 
 from diffbot import bag_decode
+from diffbot.clock_offset import ClockOffsetMonitor
 from diffbot.diagnostics import FROZEN, ClockMonitor, Health, Level, SensorMonitor, estimator_health
 from diffbot.estimation import ESTIMATORS, EstimationConfig, compiled_pipeline, make_pipeline
 from diffbot.estimation.pipeline import SENSORS_USED, PublishSlots
@@ -156,6 +162,8 @@ class EstimatorNode:
         self.combined_pub = publisher(combined, PoseWithCovarianceStamped, queue_size=q) if combined else None
         self.watchdog = ReachableWatchdog(ros.watchdog.period, ros.watchdog.checks)
         self.monitors: dict[str, SensorMonitor] = {}
+        # the robot's clock against this one's, from the sensors' stamps (reported off sim time)
+        self.clock_offset = ClockOffsetMonitor('the sensor readings', diagnostics.clock_offset)
         if use_joint_states:
             self._watch('joint_states', ros.topics.joint_states, rospy.AnyMsg, self.on_joint_state, q,
                         diagnostics.joint_states, PLANT_CHECK,
@@ -226,6 +234,7 @@ class EstimatorNode:
             monitor.rejected(exc.reason, now)
             return self._reject('joint_states', exc)
         monitor.reading(now, angles.stamp, (angles.left, angles.right), changing=self._moving)
+        self.clock_offset.reading(now, angles.stamp)
         self._feed('wheels', angles.stamp, angles)
 
     def _imu(self, now: float, msg: rospy.AnyMsg) -> None:
@@ -237,6 +246,7 @@ class EstimatorNode:
             return self._reject('imu', exc)
         sample = imu.sample
         verdict = monitor.reading(now, sample.stamp, imu.values, ranged=imu.values[:3])
+        self.clock_offset.reading(now, sample.stamp)
         if verdict == FROZEN:          # stale values, orientation included: not fused
             count = self._count('imu/frozen')
             rospy.logwarn_throttle(5.0, f'{self.name}: the IMU repeats the same reading: not fused '
@@ -249,6 +259,7 @@ class EstimatorNode:
     def _odometry(self, now: float, msg: Odometry) -> None:
         twist = convert.body_twist_from_odometry(msg)
         self.monitors['odometry'].reading(now, twist.stamp)
+        self.clock_offset.reading(now, twist.stamp)
         self._feed('odometry', twist.stamp, twist)
 
     def _mount_from_tf(self, imu_frame: str) -> None:
@@ -408,7 +419,8 @@ class EstimatorNode:
         if OUT_OF_ORDER in rejections:
             extra.append(('first_out_of_order_stamp', f'{self.order.first_dropped:.3f}'))
         estimate = estimator_health('estimate', {s: inputs[s] for s in self.fused}, self._latest, extra)
-        return [estimate] + list(inputs.values()) + ([clock] if clock is not None else [])
+        clocks = [clock] if clock is not None else [self.clock_offset.health(now)]
+        return [estimate] + list(inputs.values()) + clocks
 
 
 def main() -> None:
