@@ -29,6 +29,7 @@
   <arg name="rviz" default="false"/>
   <arg name="record" default="false"/>
   <arg name="bag" default="$(eval optenv('ROS_HOME', env('HOME') + '/.ros') + '/diffbot.bag')"/>
+  <arg name="exit_when_done" default="false"/>
 
   <machine name="robot" address="$(arg robot_address)" user="$(arg robot_user)"
            env-loader="$(arg robot_env_loader)" timeout="20"/>
@@ -52,5 +53,6 @@
     <arg name="rviz" value="$(arg rviz)"/>
     <arg name="record" value="$(arg record)"/>
     <arg name="bag" value="$(arg bag)"/>
+    <arg name="exit_when_done" value="$(arg exit_when_done)"/>
   </include>
 </launch>

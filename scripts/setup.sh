@@ -16,7 +16,11 @@ APT_PACKAGES=(ros-core python3-rospy python3-roslaunch python3-rosbag python3-ro
   python3-rosnode python3-rostopic python3-rosmsg python3-rosservice python3-tf2-ros python3-nav-msgs
   python3-sensor-msgs python3-geometry-msgs python3-std-msgs python3-diagnostic-msgs catkin
   librostest-dev rosbash rviz ros-robot-state-publisher xvfb imagemagick x11-apps iproute2
+  python3-paramiko openssh-client openssh-server faketime
   python3-venv cmake g++ make)
+# python3-paramiko is roslaunch's SSH client (remote.launch's <machine>; python3-roslaunch only
+# recommends it); openssh-server and faketime are for the tests of remote.launch and of a robot
+# whose clock is off.
 
 log() { echo "[diffbot setup] $*" >&2; }
 
