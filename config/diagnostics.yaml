@@ -22,7 +22,7 @@ pose:                  # the controller's estimate
   stale_after: 0.2
   silent_after: 0.5
 clock_offset:          # the robot's clock against this computer's (diffbot.clock_offset; docs/ros.md, "Clocks")
-  window: 5.0          # s over which the smallest delay from a reading's stamp to its arrival is taken
-  min_readings: 10     # readings in the window before the offset is judged
+  window: 30.0         # s over which the smallest delay from a reading's stamp to its arrival is taken
+  min_span: 1.0        # s of readings in the window before the offset is judged (the controller waits that long)
   warn_above: 0.05     # s: WARN
   error_above: 0.25    # s: ERROR, and the controller holds the robot still

@@ -34,6 +34,7 @@ plant:
   path_poses: 5000
   queue_size: 50
   wait_for_controller: true    # simulated time starts once a /cmd_vel publisher is connected
+  imu_average: 1               # IMU samples sent as one /imu/data message (their mean rate; simulated plant and IMU node); 4 on a WiFi
   command_guard:
     command_timeout: 0.5       # s without cmd_vel before the wheels stop
     max_wheel_speed: 0.6       # m/s per wheel; both scaled alike (curvature kept)

@@ -15,6 +15,8 @@
                  encoders.backend (empty: hardware.yaml's). hardware_launch:=FILE runs that
                  launch file instead (another robot's hardware; it gets this file's arguments).
      Both publish robot_state_publisher's TF of the wheels from /joint_states and the URDF.
+     imu_average:=N sends the mean of every N IMU samples as one message (a WiFi's share;
+     diffbot.drivers.imu.ImuAverage), in every mode.
 
      Who may drive (/diffbot/plant_supervision, diffbot.ros.plant_common): allowed_publishers:=
      comma-separated node names whose /cmd_vel the plant obeys, e.g. /robot_controller/lqr_DR
@@ -38,6 +40,9 @@
   <arg name="initial_pose" default="trajectory"/>
   <arg name="real_time_factor" default="1.0"/>
   <arg name="use_sim_time" default="$(arg sim)"/>
+  <!-- IMU samples sent as one /imu/data message (their mean rate); 4 on a WiFi (docs/ros.md);
+       empty: config/ros.yaml plant.imu_average -->
+  <arg name="imu_average" default=""/>
   <!-- emulation only: a file recording every change of the motor pins' commands ('' none) -->
   <arg name="motor_trace" default=""/>
   <!-- the machine (a roslaunch <machine> name) the plant's nodes run on; empty: this one -->
@@ -59,6 +64,7 @@
       <param name="scenario" value="$(arg scenario)"/>
       <param name="seed" value="$(arg seed)" type="int"/>
       <param name="initial_pose" value="$(arg initial_pose)"/>
+      <param name="imu_average" value="$(arg imu_average)" type="int" unless="$(eval imu_average == '')"/>
     </node>
   </group>
 
@@ -82,6 +88,7 @@
               machine="$(arg machine)">
           <param name="hardware_config" value="$(arg hardware_config)"/>
           <param name="imu" value="$(arg imu)"/>
+          <param name="imu_average" value="$(arg imu_average)" type="int" unless="$(eval imu_average == '')"/>
         </node>
       </group>
       <node if="$(eval hardware == 'emulated')" name="plant" pkg="diffbot" type="hardware_emulated"
@@ -93,6 +100,7 @@
         <param name="hardware_config" value="$(arg hardware_config)"/>
         <param name="imu" value="$(arg imu)"/>
         <param name="encoders" value="$(arg encoders)"/>
+        <param name="imu_average" value="$(arg imu_average)" type="int" unless="$(eval imu_average == '')"/>
       </node>
     </group>
   </group>

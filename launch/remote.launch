@@ -21,6 +21,7 @@
   <arg name="hardware" default="real"/>
   <arg name="hardware_launch" default=""/>
   <arg name="encoders" default="kernel"/>
+  <arg name="imu_average" default=""/>
   <!-- only the laptop's controller may drive the robot (see README, "Who may drive the robot") -->
   <arg name="allowed_publishers" default="/robot_controller/lqr_DR"/>
   <arg name="estimator" default="ekf"/>
@@ -41,6 +42,7 @@
     <arg name="hardware" value="$(arg hardware)"/>
     <arg name="hardware_launch" value="$(arg hardware_launch)"/>
     <arg name="encoders" value="$(arg encoders)"/>
+    <arg name="imu_average" value="$(arg imu_average)"/>
     <arg name="allowed_publishers" value="$(arg allowed_publishers)"/>
     <arg name="trajectory" value="$(arg trajectory)"/>
   </include>

@@ -120,31 +120,43 @@ def _delete_netns(name: str) -> None:
 
 
 @contextlib.contextmanager
-def netns_pair(subnet: str = '10.231.7') -> Iterator[tuple[tuple[str, str], tuple[str, str]]]:
-    """Two network namespaces (the robot and the laptop) joined by a veth pair.
+def veth(dev_a: str, dev_b: str) -> Iterator[None]:
+    """A veth pair: a perfect link (the default ``link`` of ``netns_pair``)."""
+    _ip('link', 'add', dev_a, 'type', 'veth', 'peer', 'name', dev_b)
+    try:
+        yield
+    finally:
+        subprocess.run(['ip', 'link', 'delete', dev_a], capture_output=True)   # if not moved yet
 
+
+@contextlib.contextmanager
+def netns_pair(subnet: str = '10.231.7', link=veth) -> Iterator[tuple[tuple[str, str], tuple[str, str]]]:
+    """Two network namespaces (the robot and the laptop) joined by a link.
+
+    link(dev_a, dev_b): a context manager that makes the two ends of the link as network
+    devices of these names (in this namespace; they are moved into the new ones) and ends the
+    link on exit: a veth pair by default, or link_emulator.wifi's emulated WiFi.
     Yields ((name_a, ip_a), (name_b, ip_b)) with addresses subnet.1/24 and subnet.2/24 that exist
     only inside the namespaces. Both namespaces (and every process still in them) are removed
     on exit, also on failure.
     """
     tag = f'{os.getpid() % 100000}'
     a, b = f'dbt{tag}a', f'dbt{tag}b'
-    veth_a, veth_b = f'dbv{tag}a', f'dbv{tag}b'
+    dev_a, dev_b = f'dbv{tag}a', f'dbv{tag}b'
     try:
         _ip('netns', 'add', a)
         _ip('netns', 'add', b)
-        _ip('link', 'add', veth_a, 'type', 'veth', 'peer', 'name', veth_b)
-        _ip('link', 'set', veth_a, 'netns', a)
-        _ip('link', 'set', veth_b, 'netns', b)
-        for ns, dev, ip in ((a, veth_a, f'{subnet}.1'), (b, veth_b, f'{subnet}.2')):
-            _ip('-n', ns, 'addr', 'add', f'{ip}/24', 'dev', dev)
-            _ip('-n', ns, 'link', 'set', dev, 'up')
-            _ip('-n', ns, 'link', 'set', 'lo', 'up')
-        yield (a, f'{subnet}.1'), (b, f'{subnet}.2')
+        with link(dev_a, dev_b):
+            _ip('link', 'set', dev_a, 'netns', a)
+            _ip('link', 'set', dev_b, 'netns', b)
+            for ns, dev, ip in ((a, dev_a, f'{subnet}.1'), (b, dev_b, f'{subnet}.2')):
+                _ip('-n', ns, 'addr', 'add', f'{ip}/24', 'dev', dev)
+                _ip('-n', ns, 'link', 'set', dev, 'up')
+                _ip('-n', ns, 'link', 'set', 'lo', 'up')
+            yield (a, f'{subnet}.1'), (b, f'{subnet}.2')
     finally:
         for ns in (a, b):
             _delete_netns(ns)
-        subprocess.run(['ip', 'link', 'delete', veth_a], capture_output=True)   # if not moved yet
 
 
 @dataclass(frozen=True)
@@ -160,10 +172,11 @@ class TwoHosts:
 
 
 @contextlib.contextmanager
-def two_hosts(tmp: Path, subnet: str, port: int = 11311) -> Iterator[TwoHosts]:
-    """``netns_pair(subnet)`` with a roscore on ``port`` in the laptop's namespace (inside fresh
-    namespaces every port is free); logs under ``tmp``. Everything is stopped and removed on exit."""
-    with netns_pair(subnet) as ((robot_ns, robot_ip), (laptop_ns, laptop_ip)):
+def two_hosts(tmp: Path, subnet: str, port: int = 11311, link=veth) -> Iterator[TwoHosts]:
+    """``netns_pair(subnet, link)`` with a roscore on ``port`` in the laptop's namespace (inside
+    fresh namespaces every port is free); logs under ``tmp``. Everything is stopped and removed
+    on exit."""
+    with netns_pair(subnet, link) as ((robot_ns, robot_ip), (laptop_ns, laptop_ip)):
         laptop_env = graph_environment(port, laptop_ip, tmp / 'laptop')
         robot_env = graph_environment(port, robot_ip, tmp / 'robot', master_ip=laptop_ip)
         core = Roscore(port, laptop_env, tmp / 'roscore.log', netns=laptop_ns)

@@ -12,7 +12,7 @@ from diffbot.clock_offset import ADVICE, ClockOffsetMonitor
 from diffbot.config import ConfigError, from_mapping
 from diffbot.diagnostics import ClockOffsetConfig, DiagnosticsConfig, Level
 
-CONFIG = ClockOffsetConfig(window=2.0, min_readings=10, warn_above=0.05, error_above=0.25)
+CONFIG = ClockOffsetConfig(window=2.0, min_span=0.1, warn_above=0.05, error_above=0.25)
 
 
 def feed(monitor, t0, t1, offset, latency, rate=100.0):
@@ -83,14 +83,14 @@ def test_latency_alone_is_not_an_offset_when_some_readings_come_quickly():
     assert m.level(2.0) == Level.OK
 
 
-def test_nothing_is_judged_before_enough_readings():
+def test_nothing_is_judged_before_the_readings_span_min_span():
     m = ClockOffsetMonitor('/joint_states', CONFIG)
     assert math.isnan(m.offset(0.0)) and m.level(0.0) == Level.OK
-    feed(m, 0.0, 0.09, 2.0, lambda t: 0.001)          # 9 readings
-    assert math.isnan(m.offset(0.09)) and m.level(0.09) == Level.OK
-    assert 'not measured yet' in m.health(0.09).message and m.summary(0.09) == ''
-    feed(m, 0.09, 0.1, 2.0, lambda t: 0.001)
-    assert m.level(0.1) == Level.ERROR
+    feed(m, 0.0, 0.095, 2.0, lambda t: 0.001)          # readings 0.09 s apart at most
+    assert math.isnan(m.offset(0.095)) and m.level(0.095) == Level.OK
+    assert 'not measured yet' in m.health(0.095).message and m.summary(0.095) == ''
+    feed(m, 0.1, 0.12, 2.0, lambda t: 0.001)             # 0.101 - 0.001: a span of 0.1 s
+    assert m.level(0.12) == Level.ERROR
 
 
 def test_the_window_forgets_an_old_offset_after_the_clock_was_corrected():
@@ -128,8 +128,8 @@ def test_non_finite_stamps_are_ignored():
 def test_the_configuration_is_checked_and_part_of_the_diagnostics_section():
     assert DiagnosticsConfig().clock_offset == ClockOffsetConfig()
     cfg = from_mapping(DiagnosticsConfig, {'clock_offset': {'warn_above': 0.02, 'error_above': 0.1}})
-    assert cfg.clock_offset.warn_above == 0.02 and cfg.clock_offset.window == 5.0
-    for bad in ({'warn_above': 0.3, 'error_above': 0.2}, {'window': 0.0}, {'min_readings': 0},
-                {'warn_above': 0.0}):
+    assert cfg.clock_offset.warn_above == 0.02 and cfg.clock_offset.window == 30.0
+    for bad in ({'warn_above': 0.3, 'error_above': 0.2}, {'window': 0.0}, {'min_span': -1.0},
+                {'min_span': 40.0}, {'warn_above': 0.0}):
         with pytest.raises(ConfigError):
             from_mapping(ClockOffsetConfig, bad)

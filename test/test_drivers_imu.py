@@ -1,4 +1,5 @@
-"""The IMU reader: gyro-bias calibration, I2C retries, start-up, absent devices.
+"""The IMU reader: gyro-bias calibration, I2C retries, start-up, absent devices; samples
+averaged for a narrow link (ImuAverage).
 
 The bias logic is checked on a scripted chip (exact numbers, no bus); the retries and start-up
 through adafruit_mpu6050 on the emulated bus.
@@ -13,7 +14,7 @@ import pytest
 from diffbot.drivers.config import BiasCalibrationConfig, ImuConfig, Mpu6050Config
 from diffbot.drivers.emulated import EmulatedI2C, Mpu6050Model, SteadyImu
 from diffbot.drivers.errors import HardwareUnavailable
-from diffbot.drivers.imu import BiasCalibrationError, ImuReader, open_i2c_bus, open_imu
+from diffbot.drivers.imu import BiasCalibrationError, ImuAverage, ImuReader, open_i2c_bus, open_imu
 from diffbot.drivers.mpu6050 import Mpu6050Chip
 from diffbot.types import ImuSample
 
@@ -151,3 +152,41 @@ def test_wrong_chip_is_hardware_unavailable():
 def test_absent_i2c_bus_is_hardware_unavailable():
     with pytest.raises(HardwareUnavailable, match='no I2C bus /dev/i2c-99'):
         open_i2c_bus(99)
+
+
+def test_averaged_samples_carry_the_angle_turned_at_the_middle_of_their_interval():
+    """A gyro at 250 Hz on a robot whose yaw rate ramps up (0.5 rad/s^2), noise-free: every
+    4 samples become one whose rate is the angle they turned through over their interval, at
+    the middle of their stamps, with a quarter of their variance."""
+    average = ImuAverage(4)
+    dt, sent = 1.0 / 250.0, []
+    cov = np.diag([1e-4, 1e-4, 4e-4])
+    for k in range(40):
+        t = 1.0 + k * dt
+        sample = ImuSample(t, np.array([0.0, 0.0, 0.5 * t]), cov, np.array([0.0, 0.0, 0.0, 1.0]) * (k + 1),
+                           None, np.array([0.0, 0.0, G]))
+        out = average.push(sample)
+        assert (out is None) == (k % 4 != 3)
+        if out is not None:
+            sent.append((t, out))
+    assert len(sent) == 10
+    for t_last, out in sent:
+        first = t_last - 3 * dt
+        assert out.stamp == pytest.approx(first + 1.5 * dt, abs=1e-12)
+        turned = 0.25 * (t_last ** 2 - first ** 2)               # integral of 0.5 t over the samples' span
+        assert out.angular_velocity[2] * (t_last - first) == pytest.approx(turned, rel=1e-12)
+        assert np.allclose(out.angular_velocity_cov, cov / 4)
+        assert np.allclose(out.linear_acceleration, [0.0, 0.0, G])
+        assert out.orientation[3] == pytest.approx(round((t_last - 1.0) / dt) + 1)   # the last sample's
+
+
+def test_an_average_of_one_passes_every_sample_unchanged_and_fewer_is_refused():
+    sample = ImuSample(1.0, np.array([0.1, 0.2, 0.3]))
+    assert ImuAverage(1).push(sample) is sample
+    two = ImuAverage(2)
+    assert two.push(sample) is None
+    out = two.push(ImuSample(1.01, np.array([0.3, 0.2, 0.1])))
+    assert np.allclose(out.angular_velocity, [0.2, 0.2, 0.2])
+    assert out.angular_velocity_cov is None and out.linear_acceleration is None and out.orientation is None
+    with pytest.raises(ValueError):
+        ImuAverage(0)

@@ -105,5 +105,5 @@ def test_the_robot_is_held_still_and_the_controller_says_it_is_the_clocks(runs, 
     moved = np.max(np.hypot(*(truth - truth[0]).T))
     print(f'\nrobot {offset:+g} s: held; {len(commands)} zero commands, moved {1e3 * moved:.2f} mm')
     assert moved <= STILL
-    assert 'disagree by more than 0.25 s' in log and 'install chrony' in log
+    assert 'by more than 0.25 s an estimate' in log and 'install chrony' in log
     assert 'the pose estimate is' not in log        # the old, misleading explanation

@@ -86,13 +86,13 @@ class ClockOffsetMonitor:
 
     def offset(self, now: float) -> float:
         """s, this clock minus the sender's plus the smallest latency, over the window ending
-        at ``now``; NaN before ``min_readings`` readings are in the window."""
+        at ``now``; NaN until the window's readings span ``min_span`` s."""
         with self._lock:
             return self._offset(now)
 
     def _offset(self, now: float) -> float:
         self._trim(now)
-        if len(self._arrivals) < self.config.min_readings:
+        if not self._arrivals or self._arrivals[-1] - self._arrivals[0] < self.config.min_span:
             return math.nan
         return self._minima[0][1]
 
@@ -128,25 +128,26 @@ class ClockOffsetMonitor:
                   ('readings_in_window', str(in_window)), ('window_s', f'{c.window:g}'),
                   ('warn_above_s', f'{c.warn_above:g}'), ('error_above_s', f'{c.error_above:g}'))
         if math.isnan(offset):
-            return Health(name, Level.OK, f'not measured yet: fewer than {c.min_readings} '
-                                          f'{self.source} readings in the last {c.window:g} s',
+            return Health(name, Level.OK, f'not measured yet: {self.source} of the last '
+                                          f'{c.window:g} s span less than {c.min_span:g} s',
                           values)
         level = self._level(offset)
         measured = (f'{self.source} arrive stamped {abs(offset):.3f} s {_side(offset)} this '
                     f'computer\'s clock (the smallest delay from stamp to arrival over '
                     f'{c.window:g} s, latency included)')
+        cause = ('the robot\'s clock and this computer\'s disagree' if offset < 0.0 else
+                 'the robot\'s clock and this computer\'s disagree (or every reading took that '
+                 'long to arrive: see the link)')
         if level == Level.OK:
             return Health(name, Level.OK, f'clocks agree: {measured}', values)
         if level == Level.WARN:
-            return Health(name, Level.WARN, f'{measured}: the robot\'s clock and this '
-                                            f'computer\'s disagree, so readings are ordered and '
+            return Health(name, Level.WARN, f'{measured}: {cause}; readings are ordered and '
                                             f'aged wrongly by that much, and beyond '
                                             f'{c.error_above:g} s {self.consequence}; {ADVICE}',
                           values)
-        return Health(name, Level.ERROR, f'{measured}: the robot\'s clock and this computer\'s '
-                                         f'disagree by more than {c.error_above:g} s, so an '
-                                         f'estimate\'s age and the order of readings and '
-                                         f'commands are wrong; {self.consequence} until they '
+        return Health(name, Level.ERROR, f'{measured}: {cause}; by more than {c.error_above:g} s '
+                                         f'an estimate\'s age and the order of readings and '
+                                         f'commands are wrong, and {self.consequence} until they '
                                          f'agree; {ADVICE}', values)
 
 

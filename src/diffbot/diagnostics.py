@@ -114,23 +114,28 @@ class ClockOffsetConfig:
     measurement is diffbot.clock_offset's).
 
     window: s of arrival time over which the smallest delay from a reading's stamp to its
-      arrival is taken (the offset plus the link's smallest latency).
-    min_readings: readings in the window before the offset is judged (the first few of a
-      connection can be late).
+      arrival is taken (the offset plus the link's smallest latency): long enough that a busy
+      link lets one reading through quickly (over an emulated busy WiFi every reading of some
+      5 s windows was 0.1 s late, none of a 30 s one), short enough to follow a clock that is
+      set back within it (one set forward shows at once).
+    min_span: s of arrivals in the window before the offset is judged (a connection's first
+      readings can all be late: over the emulated WiFi, those of the first half second by 0.1 s,
+      TCP still starting); the controller waits that long for its estimates before it drives.
     warn_above, error_above: s; an offset of a larger magnitude is WARN, ERROR. At ERROR the
       controller holds the robot still: the default is half its pose_timeout (0.5 s), past which
       the stamps' error hides a stale estimate or eats most of the margin before one is stale.
     """
-    window: float = 5.0
-    min_readings: int = 10
+    window: float = 30.0
+    min_span: float = 1.0
     warn_above: float = 0.05
     error_above: float = 0.25
 
     def __post_init__(self):
         if not (self.window > 0.0 and math.isfinite(self.window)):
             raise ValueError(f'window must be a positive number of seconds, got {self.window!r}')
-        if self.min_readings < 1:
-            raise ValueError(f'min_readings must be at least 1, got {self.min_readings!r}')
+        if not 0.0 <= self.min_span < self.window:
+            raise ValueError(f'min_span must be at least 0 and shorter than the window, got '
+                             f'{self.min_span!r}')
         if not 0.0 < self.warn_above <= self.error_above:
             raise ValueError(f'need 0 < warn_above <= error_above, got {self.warn_above!r} and '
                              f'{self.error_above!r}')

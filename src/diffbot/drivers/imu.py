@@ -61,6 +61,43 @@ class ImuStats:
     bias_rejections: int = 0
 
 
+class ImuAverage:
+    """Every ``n`` IMU samples sent as one, for a link that cannot take them all (a WiFi).
+
+    ``push`` takes each sample and returns the mean of the last ``n`` when it has them, None
+    in between. The mean angular velocity of n evenly spaced samples is the angle they turned
+    through divided by their interval: the rate integrated on the robot, nothing of the motion
+    lost; it is stamped at the middle of the samples' stamps (where that mean rate holds, to
+    first order) and its covariance is 1/n of theirs (n independent noises averaged). The linear
+    acceleration is averaged alike; the orientation (and its covariance) is the last sample's.
+    n = 1 passes every sample on unchanged.
+    """
+
+    def __init__(self, n: int = 1):
+        if n < 1:
+            raise ValueError(f'n must be at least 1, got {n!r}')
+        self.n = n
+        self._held: list[ImuSample] = []
+
+    def push(self, sample: ImuSample) -> Optional[ImuSample]:
+        if self.n == 1:
+            return sample
+        self._held.append(sample)
+        if len(self._held) < self.n:
+            return None
+        held, self._held = self._held, []
+        last = held[-1]
+        cov = None
+        if all(s.angular_velocity_cov is not None for s in held):
+            cov = np.mean([s.angular_velocity_cov for s in held], axis=0) / self.n
+        acceleration = None
+        if all(s.linear_acceleration is not None for s in held):
+            acceleration = np.mean([s.linear_acceleration for s in held], axis=0)
+        return ImuSample(float(np.mean([s.stamp for s in held])),
+                         np.mean([s.angular_velocity for s in held], axis=0), cov,
+                         last.orientation, last.orientation_cov, acceleration)
+
+
 def open_i2c_bus(bus_number: Optional[int]):
     """The Pi's I2C bus: ``board.I2C()`` for None, else Linux bus /dev/i2c-<bus_number>.
 

@@ -42,7 +42,7 @@ Holding still. The controller commands zero and does not step its law while
   delay from stamp to arrival): the estimate's age and the estimators' order of readings and
   commands would be wrong; the status and /diagnostics ('clock offset', ERROR) say so and how to
   synchronise the clocks (docs/ros.md, "Clocks"); it drives again once they agree, and it
-  waits for the first ``min_readings`` estimates before it judges them;
+  waits for ``min_span`` s of estimates before it judges them;
 - the ROS master cannot be reached, or was restarted and no longer knows this node (then for
   good: nothing could reconnect after another fault; the status says to restart the launches);
 - under use_sim_time, the ROS clock stands still for ``diagnostics.clock_stall`` s of wall time

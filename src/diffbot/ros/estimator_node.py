@@ -347,13 +347,18 @@ class EstimatorNode:
 
     def _summary(self) -> None:
         self._drain()
-        rejected = dict(Counter(self._fed_rejections()) + self.rejected)
+        with self._feed_lock:            # the counts of one moment: no reading is being fed
+            received = {s: m.received for s, m in self.monitors.items() if s != 'cmd_vel'}
+            waiting = len(self.order.order)
+            rejected = dict(Counter(self._fed_rejections()) + self.rejected)
+            accepted = dict(self.pipeline.stats.accepted)
         dropped = ''
         if self.order.dropped_old:
             dropped = f', the first reading dropped out of order stamped {self.order.first_dropped:.3f} s'
-        rospy.loginfo(f'{self.name}: accepted {dict(self.pipeline.stats.accepted)}, '
-                      f'rejected {rejected or "nothing"}{dropped}, {self.published} estimates '
-                      f'published, inbox at most {self.inbox_max} deep')
+        rospy.loginfo(f'{self.name}: accepted {accepted} of {received} received, '
+                      f'rejected {rejected or "nothing"}{dropped}, {waiting} readings and commands '
+                      f'waiting in the stamp order, {self.published} estimates published, inbox at '
+                      f'most {self.inbox_max} deep')
 
     def _reject(self, topic: str, exc: convert.RejectedMessage) -> None:
         count = self._count(f'{topic}/{exc.reason}')

@@ -7,6 +7,8 @@
                            included) and, from the BNO055, the fused orientation. Covariances
                            from config/hardware.yaml (imu.*_var), never zero;
                            orientation_covariance[0] = -1 for the MPU6050, which has none.
+                           With /diffbot/ros/plant/imu_average N > 1, the mean of every N
+                           samples (diffbot.drivers.imu.ImuAverage: a WiFi link's share).
              /diagnostics  'diffbot imu: <chip>': rate, age, I2C errors, failed reads, recoveries,
                            the gyro bias, the BNO055's calibration status and file, and
                            publish_dropped (messages the outbox had no room for)
@@ -38,7 +40,7 @@ from sensor_msgs.msg import Imu
 
 from diffbot.drivers.bno055 import CalibrationFileError, load_offsets
 from diffbot.drivers.config import ImuConfig
-from diffbot.drivers.imu import open_imu
+from diffbot.drivers.imu import ImuAverage, open_imu
 from diffbot.kinematics import RobotGeometry
 from diffbot.ros import convert, params
 from diffbot.ros.outbox import Outbox
@@ -86,6 +88,7 @@ class ImuNode:
         self._shut_down = False
         q = ros.plant.queue_size
         self.pub = publisher(ros.topics.imu, Imu, queue_size=q)
+        self.average = ImuAverage(params.private('imu_average', ros.plant.imu_average, int))
         self.diag_pub = publisher('/diagnostics', DiagnosticArray, queue_size=10)
         self.outbox = Outbox('imu-publish', capacity=max(1, round(config.rate)))   # 1 s of samples
         rospy.on_shutdown(self.shutdown)
@@ -133,9 +136,11 @@ class ImuNode:
                 w = tuple(sample.angular_velocity)
                 accel = () if sample.linear_acceleration is None else tuple(sample.linear_acceleration)
                 self.monitor.reading(now, sample.stamp, w + accel, ranged=w)
-                msg = convert.imu_msg_from_sample(sample, self.frame)
-                msg.linear_acceleration_covariance = self._acc_cov
-                self.outbox.put(self.pub, msg)
+                sent = self.average.push(sample)
+                if sent is not None:
+                    msg = convert.imu_msg_from_sample(sent, self.frame)
+                    msg.linear_acceleration_covariance = self._acc_cov
+                    self.outbox.put(self.pub, msg)
             else:
                 self.monitor.rejected('i2c', now)      # every retry failed: no sample this time
             if time.monotonic() >= next_status:

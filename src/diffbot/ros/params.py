@@ -84,7 +84,11 @@ class PlantConfig:
     ground-truth path; path_poses: most poses it keeps. queue_size: of every publisher and
     subscriber. wait_for_controller: simulated time starts only once a cmd_vel publisher is
     connected, so a run does not begin while the controller side is still starting (its
-    sensors would otherwise be published to no one).
+    sensors would otherwise be published to no one). imu_average: IMU samples sent as one
+    /imu/data message (their mean rate, diffbot.drivers.imu.ImuAverage), by the simulated plant
+    and the IMU node alike (their private ``~imu_average`` overrides it; plant.launch
+    imu_average:=N): 1 sends every sample; 4 sends a quarter of the messages (62.5 Hz at the
+    paper's 250 Hz), for a robot on a WiFi (docs/ros.md, "A WiFi link").
     """
     loop_rate: float = 100.0
     ground_truth_rate: float = 50.0
@@ -94,6 +98,7 @@ class PlantConfig:
     path_poses: int = 5000
     queue_size: int = 50
     wait_for_controller: bool = True
+    imu_average: int = 1
     command_guard: CommandGuardConfig = field(default_factory=CommandGuardConfig)
 
     def __post_init__(self):
@@ -101,8 +106,8 @@ class PlantConfig:
                      'path_spacing'):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0.0):
                 raise ValueError(f'{name} must be a positive number')
-        if self.queue_size < 1 or self.path_poses < 2:
-            raise ValueError('queue_size must be at least 1 and path_poses at least 2')
+        if self.queue_size < 1 or self.path_poses < 2 or self.imu_average < 1:
+            raise ValueError('queue_size and imu_average must be at least 1 and path_poses at least 2')
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,8 @@ of diffbot.bagio), plus the ground truth:
   subscribes  cmd_vel            geometry_msgs/Twist, from allowed publishers only, through the
                                  command guard (diffbot.ros.plant_common, diffbot.safety)
   publishes   joint_states       sensor_msgs/JointState, left_wheel_joint / right_wheel_joint
-              imu/data           sensor_msgs/Imu in imu_link (REP-145)
+              imu/data           sensor_msgs/Imu in imu_link (REP-145); with plant.imu_average
+                                 N > 1 the mean of every N samples (diffbot.drivers.imu.ImuAverage)
               ground_truth/odom  nav_msgs/Odometry, the true pose in odom, child base_link_truth
               ground_truth/path  nav_msgs/Path in odom, the true path so far (twice a second)
               TF odom -> base_link_truth (no estimator publishes that frame)
@@ -48,6 +49,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
 from diffbot.config import ConfigError
+from diffbot.drivers.imu import ImuAverage
 from diffbot.ros import convert, params
 from diffbot.ros.plant_common import (GroundTruthPublisher, PlantRos, PlantSupervisor, imu_monitor,
                                       load_supervision, status_from_health)
@@ -98,6 +100,7 @@ class PlantSimNode:
         self.clock_pub = publisher('/clock', Clock, queue_size=q) if self.use_sim_time else None
         self.joint_pub = publisher(topics.joint_states, JointState, queue_size=q)
         self.imu_pub = publisher(topics.imu, Imu, queue_size=q)
+        self.imu_average = ImuAverage(params.private('imu_average', self.config.imu_average, int))
         self.truth = GroundTruthPublisher(ros, self.start)
         self.ros = PlantRos(ros, self.supervisor, clock=lambda: self._now,
                             ros_time=lambda t: self._offset + t, queue_size=q)
@@ -197,9 +200,11 @@ class PlantSimNode:
             if stalled:
                 rospy.logerr(f'{" and ".join(stalled)} wheel stalled: both motors cut')
         elif isinstance(reading, ImuSample):
-            stamped = dataclasses.replace(reading, stamp=reading.stamp + self._offset)
-            self.imu_pub.publish(convert.imu_msg_from_sample(stamped, self.frames.imu))
             self.imu_monitor.reading(now, reading.stamp, tuple(reading.angular_velocity))
+            sent = self.imu_average.push(reading)
+            if sent is not None:
+                stamped = dataclasses.replace(sent, stamp=sent.stamp + self._offset)
+                self.imu_pub.publish(convert.imu_msg_from_sample(stamped, self.frames.imu))
 
     def _wheel_rates(self, reading: WheelAngles) -> tuple[float, float]:
         """Wheel rates (rad/s) from the difference with the previous reading, as an encoder
