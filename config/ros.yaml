@@ -54,3 +54,8 @@ controller:
 
 trajectory:
   path_step: 0.01              # m between poses of /reference_path
+
+paths:                         # the odometry path node (playback.launch): estimates drawn as nav_msgs/Path
+  spacing: 0.01                # m between poses
+  poses: 5000
+  period: 0.5                  # s of ROS time between path messages

@@ -46,18 +46,11 @@
     <arg name="trajectory" value="$(arg trajectory)"/>
   </include>
 
-  <group ns="robot_state_estimate">
-    <node name="dead_reckoning" pkg="diffbot" type="estimator" output="screen" required="true">
-      <param name="estimator" value="dead_reckoning"/>
-      <param name="publish_tf" value="$(eval estimator == 'dead_reckoning')"/>
-      <param name="compiled" value="$(arg compiled)" unless="$(eval compiled == '')"/>
-    </node>
-    <node name="ekf" pkg="diffbot" type="estimator" output="screen" required="true">
-      <param name="estimator" value="$(arg ekf)"/>
-      <param name="publish_tf" value="$(eval estimator == 'ekf')"/>
-      <param name="compiled" value="$(arg compiled)" unless="$(eval compiled == '')"/>
-    </node>
-  </group>
+  <include file="$(dirname)/estimators.launch">
+    <arg name="tf" value="$(arg estimator)"/>
+    <arg name="ekf" value="$(arg ekf)"/>
+    <arg name="compiled" value="$(arg compiled)"/>
+  </include>
 
   <node name="trajectory" pkg="diffbot" type="trajectory" output="screen" respawn="true"/>
 

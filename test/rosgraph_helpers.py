@@ -14,14 +14,21 @@ test gets its own master on a free port, and the graph's results come back throu
   the laptop's and the environments of both sides.
 - ``faketime()``: an environment whose processes see the wall clock shifted (libfaketime).
 - ``Xvfb``: a virtual display on a free number.
+- ``replay``, ``assert_online_equals_replay``: a bag through ``python -m diffbot replay``, and
+  the estimates a node published held to its.
 - ``scrub_drift``: the position error dead reckoning builds up on a path from tyre scrub.
 """
 from __future__ import annotations
 
 import contextlib
+import csv
+import json
+import math
 import os
+import re
 import signal
 import subprocess
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -228,6 +235,69 @@ def xvfb(tmp: Path, size: str = '1280x800x24') -> Iterator[str]:
         yield f':{n}'
     finally:
         server.stop()
+
+
+# ------------------------------------------------------------------------------- online and offline
+@dataclass(frozen=True)
+class Replayed:
+    """``python -m diffbot replay``'s estimates of one estimator: (k, 3) t, x, y; what it rejected."""
+    estimates: np.ndarray
+    rejected: dict
+
+
+def replay(bag: Path, out: Path, estimator: str) -> Replayed:
+    """``python -m diffbot replay BAG --estimator ESTIMATOR --out OUT``, as a user runs it."""
+    proc = subprocess.run([sys.executable, '-m', 'diffbot', 'replay', str(bag), '--estimator', estimator,
+                           '--out', str(out), '--no-progress'], cwd=REPO, capture_output=True,
+                          text=True, timeout=120, env={**ros_environment(), 'PYTHONPATH': str(REPO / 'src')})
+    assert proc.returncode == 0, proc.stderr
+    rejected = json.loads((out / 'metrics.json').read_text())[estimator]['rejected']
+    with open(out / 'estimates.csv') as f:
+        rows = [r for r in csv.DictReader(f) if r['estimator'] == estimator]
+    return Replayed(np.array([[float(r['t']), float(r['x']), float(r['y'])] for r in rows]), rejected)
+
+
+def node_summary(log, estimator: str) -> str:
+    """What an estimator node said it accepted and rejected at shutdown (its ordering's drops
+    as 'order/out_of_order', and the stamp of the first), from a launch's log (a path or its
+    text)."""
+    text = log.read_text(errors='replace') if isinstance(log, Path) else log
+    said = [line.split(']: ', 1)[-1] for line in text.splitlines() if f'{estimator}: accepted' in line]
+    return said[-1] if said else f'no summary of the {estimator} node in the log'
+
+
+def first_dropped(summary: str) -> float:
+    """The stamp (s) of the first reading a node's summary says it dropped out of order; inf
+    when it dropped none."""
+    match = re.search(r'first reading dropped out of order stamped ([0-9.]+) s', summary)
+    return float(match.group(1)) if match else math.inf
+
+
+def assert_online_equals_replay(online: np.ndarray, replayed: Replayed, node_said: str,
+                                tolerance: float = 1e-3) -> None:
+    """Every estimate a node published (online: (k, >= 3) t, x, y, ...) has an estimate of the
+    replay at its stamp, and they agree within ``tolerance`` m up to the first reading the node
+    dropped out of order (``node_said``: its summary; the replay feeds every reading, so after
+    that the node's estimates differ, each still having an offline twin). The replay must have
+    dropped nothing itself."""
+    assert 'order/out_of_order' not in replayed.rejected, (
+        f'the replay dropped readings that came in the bag after newer ones of another topic '
+        f'(the recorder fell behind by more than the replay waits): {replayed.rejected}; online: {node_said}')
+    offline = replayed.estimates
+    assert len(online) > 100
+    dropped_from = first_dropped(node_said)
+    gaps, unmatched = [], []
+    for t, x, y in online[:, :3]:
+        same = np.flatnonzero(np.abs(offline[:, 0] - t) < 1e-6)
+        if not same.size:
+            unmatched.append(t)
+        elif t < dropped_from:
+            gaps.append(np.min(np.hypot(offline[same, 1] - x, offline[same, 2] - y)))
+    assert not unmatched and max(gaps, default=0.0) < tolerance, (
+        f'{len(unmatched)} of {len(online)} online estimates have no offline estimate at their '
+        f'stamp (first at {unmatched[:1]} s); largest distance between matched ones '
+        f'{1000 * max(gaps, default=float("nan")):.3f} mm (compared up to {dropped_from} s); '
+        f'offline rejected {replayed.rejected or "nothing"}; online: {node_said}')
 
 
 # ------------------------------------------------------------------------------- physics bounds

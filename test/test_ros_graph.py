@@ -17,12 +17,7 @@ Bounds:
   error: 6 mm where the paper path turns hardest (v 0.1 m/s, k 10.4 1/m). The bounds allow five
   times that and the EKF's centimetre: RMS below 3 cm, within 5 cm of the goal.
 """
-import csv
-import json
-import math
 import re
-import subprocess
-import sys
 import time
 
 import numpy as np
@@ -33,8 +28,8 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from diffbot.cli.demo import read_run, to_world, tracking_metrics
 from diffbot.ros.launcher import Process, RosLaunch
 from diffbot.trajectory import load_trajectory
-from rosgraph_helpers import (REPO, launch_and_wait, ros_environment, ros_graph, scrub_drift,
-                              track_factor)
+from rosgraph_helpers import (assert_online_equals_replay, launch_and_wait, node_summary, replay,
+                              ros_environment, ros_graph, scrub_drift, track_factor)
 
 RTF = 2.0                       # simulated seconds per wall second
 
@@ -81,21 +76,6 @@ def pipelines(launch_log) -> dict:
     return said
 
 
-def node_summary(launch_log, estimator):
-    """What an estimator node said it accepted and rejected at shutdown (its ordering's drops
-    as 'order/out_of_order', and the stamp of the first), from the launch log."""
-    said = [line.split(']: ', 1)[-1] for line in launch_log.read_text(errors='replace').splitlines()
-            if f'{estimator}: accepted' in line]
-    return said[-1] if said else f'no summary of the {estimator} node in {launch_log}'
-
-
-def first_dropped(summary: str) -> float:
-    """The stamp (s) of the first reading a node's summary says it dropped out of order; inf
-    when it dropped none."""
-    match = re.search(r'first reading dropped out of order stamped ([0-9.]+) s', summary)
-    return float(match.group(1)) if match else math.inf
-
-
 def test_online_ekf_estimates_equal_the_offline_replay_of_the_bag(ekf_lqr, tmp_path):
     """The replay re-interleaves the bag's topics by stamp (a recorder held up on a loaded
     machine writes one topic behind another), so it feeds what the node fed unless the node
@@ -103,34 +83,8 @@ def test_online_ekf_estimates_equal_the_offline_replay_of_the_bag(ekf_lqr, tmp_p
     dropped and says from which stamp on. The estimates agree to 1 mm up to there; after it,
     each online estimate still has an offline twin (the replay fused every reading the node did)."""
     bag, run, _ = ekf_lqr
-    out = tmp_path / 'replay'
-    proc = subprocess.run([sys.executable, '-m', 'diffbot', 'replay', str(bag), '--estimator', 'ekf',
-                           '--out', str(out), '--no-progress'], cwd=REPO, capture_output=True,
-                          text=True, timeout=120, env={**ros_environment(), 'PYTHONPATH': str(REPO / 'src')})
-    assert proc.returncode == 0, proc.stderr
-    replay_rejected = json.loads((out / 'metrics.json').read_text())['ekf']['rejected']
-    online_said = node_summary(bag.parent / 'launch.log', 'ekf')
-    assert 'order/out_of_order' not in replay_rejected, (
-        f'the replay dropped readings that came in the bag after newer ones of another topic '
-        f'(the recorder fell behind by more than the replay waits): {replay_rejected}; online: {online_said}')
-    with open(out / 'estimates.csv') as f:
-        rows = [r for r in csv.DictReader(f) if r['estimator'] == 'ekf']
-    offline = np.array([[float(r['t']), float(r['x']), float(r['y'])] for r in rows])
-    online = run.online['ekf']
-    assert len(online) > 100
-    node_dropped_from = first_dropped(online_said)
-    gaps, unmatched = [], []
-    for t, x, y, _ in online:
-        same = np.flatnonzero(np.abs(offline[:, 0] - t) < 1e-6)
-        if not same.size:
-            unmatched.append(t)
-        elif t < node_dropped_from:
-            gaps.append(np.min(np.hypot(offline[same, 1] - x, offline[same, 2] - y)))
-    assert not unmatched and max(gaps, default=0.0) < 1e-3, (
-        f'{len(unmatched)} of {len(online)} online estimates have no offline estimate at their '
-        f'stamp (first at {unmatched[:1]} s); largest distance between matched ones '
-        f'{1000 * max(gaps, default=float("nan")):.3f} mm (compared up to {node_dropped_from} s); '
-        f'offline rejected {replay_rejected or "nothing"}; online: {online_said}')
+    replayed = replay(bag, tmp_path / 'replay', 'ekf')
+    assert_online_equals_replay(run.online['ekf'], replayed, node_summary(bag.parent / 'launch.log', 'ekf'))
 
 
 def test_lqr_on_dead_reckoning_is_off_by_no_more_than_the_tyre_scrub_drift(tmp_path):

@@ -70,7 +70,6 @@ from __future__ import annotations
 import math
 import threading
 import time
-from collections import deque
 from typing import Optional
 
 import rospy
@@ -84,6 +83,7 @@ from diffbot.diagnostics import ClockMonitor, Health, Level, SensorMonitor
 from diffbot.kinematics import RobotGeometry
 from diffbot.ros import convert, frames, params
 from diffbot.ros.diagnostics import DiagnosticsPublisher, MasterMonitor, ReachableWatchdog, load_config
+from diffbot.ros.path_trail import PathTrail
 from diffbot.ros.runner import run_node
 from diffbot.ros.trajectory_node import load_trajectory
 from diffbot.ros.watchdog import publisher
@@ -125,7 +125,7 @@ class ControllerNode:
         self._estimate: Optional[Estimate] = None
         self._status = ''
         self._status_lock = threading.Lock()
-        self._driven: deque = deque(maxlen=self.config.path_poses)
+        self._driven = PathTrail(self.config.path_spacing, self.config.path_poses)
         self._last_path_publish = -1e9
         self.rejected = 0
         self._paused = 0.0                       # s of ROS time spent holding, not run time
@@ -284,18 +284,12 @@ class ControllerNode:
         self._set_status(status)
 
     def _record_driven(self, est: Estimate, now: float) -> None:
-        last = self._driven[-1] if self._driven else None
-        if last is None or (last.x - est.x) ** 2 + (last.y - est.y) ** 2 >= self.config.path_spacing ** 2:
-            self._driven.append(est.pose)
+        self._driven.add(est.pose)
         if now - self._last_path_publish >= DRIVEN_PATH_PERIOD:
             self._last_path_publish = now
             if not self.path_pub.get_num_connections():
                 return          # not latched: a message of up to path_poses poses for nobody
-            msg = Path()
-            msg.header.stamp = convert.sec_to_stamp(now)
-            msg.header.frame_id = self.frames.odom
-            msg.poses = [convert.pose_stamped(now, p, self.frames.odom) for p in self._driven]
-            self.path_pub.publish(msg)
+            self.path_pub.publish(self._driven.message(now, self.frames.odom))
 
     def _set_status(self, status: str) -> None:
         with self._status_lock:          # the control timer and the watch thread both set it

@@ -154,6 +154,19 @@ class ControllerNodeConfig:
 
 
 @dataclass(frozen=True)
+class PathNodeConfig:
+    """The odometry path node (diffbot.ros.odometry_path_node): spacing, m between the poses
+    of a path; poses, most it keeps; period, s of ROS time between path messages."""
+    spacing: float = 0.01
+    poses: int = 5000
+    period: float = 0.5
+
+    def __post_init__(self):
+        if not (self.spacing > 0.0 and self.period > 0.0) or self.poses < 2:
+            raise ValueError('spacing and period must be positive and poses at least 2')
+
+
+@dataclass(frozen=True)
 class TrajectoryNodeConfig:
     """path_step: m between the poses of the published reference path."""
     path_step: float = 0.01
@@ -173,6 +186,7 @@ class RosConfig:
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     controller: ControllerNodeConfig = field(default_factory=ControllerNodeConfig)
     trajectory: TrajectoryNodeConfig = field(default_factory=TrajectoryNodeConfig)
+    paths: PathNodeConfig = field(default_factory=PathNodeConfig)
 
 
 def section(name: str) -> dict:

@@ -29,7 +29,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import threading
-from collections import Counter, deque
+from collections import Counter
 from dataclasses import dataclass, field
 from typing import Callable, Optional, Sequence
 
@@ -48,6 +48,7 @@ from diffbot.drivers.imu import BiasCalibrationError
 from diffbot.kinematics import RobotGeometry
 from diffbot.ros.runner import run_node
 from diffbot.ros import convert, frames, params
+from diffbot.ros.path_trail import PathTrail
 from diffbot.ros.watchdog import SubscriberWatchdog, publisher
 from diffbot.safety import NON_FINITE, PASSED, SHUTDOWN, CommandGuard, WheelSetpoint
 from diffbot.types import BodyTwist, GroundTruth, Pose2D, WheelAngles
@@ -576,11 +577,10 @@ class GroundTruthPublisher:
         self.frames = ros.frames
         self.start = start
         self.period = 1.0 / plant.ground_truth_rate
-        self.spacing = plant.path_spacing
         self.pub = publisher(ros.topics.ground_truth, Odometry, queue_size=plant.queue_size)
         self.path_pub = publisher(ros.topics.ground_truth_path, Path, queue_size=2)
         self.tf = tf2_ros.TransformBroadcaster()
-        self._path: deque = deque(maxlen=plant.path_poses)
+        self._path = PathTrail(plant.path_spacing, plant.path_poses)
         self._next = 0.0
         self._next_path = 0.0
 
@@ -598,14 +598,7 @@ class GroundTruthPublisher:
             GroundTruth(stamp, truth.pose, truth.v, truth.omega, truth.v_left, truth.v_right),
             f.odom, f.ground_truth))
         self.tf.sendTransform(convert.transform_from_pose(stamp, truth.pose, f.odom, f.ground_truth))
-        last = self._path[-1] if self._path else None
-        p = truth.pose
-        if last is None or (last.x - p.x) ** 2 + (last.y - p.y) ** 2 >= self.spacing ** 2:
-            self._path.append(p)
+        self._path.add(truth.pose)
         if truth.stamp >= self._next_path:
             self._next_path = truth.stamp + self.PATH_PERIOD
-            msg = Path()
-            msg.header.stamp = convert.sec_to_stamp(stamp)
-            msg.header.frame_id = f.odom
-            msg.poses = [convert.pose_stamped(stamp, q, f.odom) for q in self._path]
-            self.path_pub.publish(msg)
+            self.path_pub.publish(self._path.message(stamp, f.odom))
