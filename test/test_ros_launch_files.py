@@ -6,6 +6,10 @@
 - Launch arguments reach the parameters the nodes read; every config file is loaded.
 - plant.launch sim:=false starts the hardware plant and IMU nodes (hardware:=emulated: the
   emulated robot in one node); another hardware value stops with a sentence.
+- imu_average:= reaches every node that publishes the IMU; remote.launch passes it and
+  exit_when_done on.
+- playback.launch runs the estimators asked for, the player waiting for each of them (and the
+  recorder), on simulated time.
 """
 import subprocess
 
@@ -80,3 +84,36 @@ def test_plant_without_simulation_starts_the_hardware_or_its_emulation():
     assert nodes('plant.launch', 'sim:=false', 'hardware:=emulated') == PLANT_SIDE
     proc = roslaunch('--nodes', 'diffbot', 'plant.launch', 'sim:=false', 'hardware:=bogus')
     assert proc.returncode != 0 and 'is not real or emulated' in proc.stdout + proc.stderr
+
+
+def test_imu_average_reaches_the_nodes_that_publish_the_imu_and_remote_launch_passes_it_on():
+    assert '/plant/imu_average' not in params('plant.launch')            # config/ros.yaml's then
+    assert params('plant.launch', 'imu_average:=4')['/plant/imu_average'] == 4
+    assert params('plant.launch', 'sim:=false', 'imu_average:=4')['/imu/imu_average'] == 4
+    assert params('plant.launch', 'sim:=false', 'hardware:=emulated', 'imu_average:=4')['/plant/imu_average'] == 4
+    p = params('remote.launch', 'imu_average:=4', 'exit_when_done:=true', 'sim:=true')
+    assert p['/plant/imu_average'] == 4 and p['/robot_controller/lqr_DR/exit_when_done'] is True
+
+
+@pytest.mark.parametrize('estimator, started', [('both', {'ekf', 'dead_reckoning'}), ('ekf', {'ekf'}),
+                                                ('dead_reckoning', {'dead_reckoning'})])
+def test_playback_runs_the_estimators_asked_for_and_waits_for_each(estimator, started):
+    bag = str(REPO / 'bags' / 'paper.bag')
+    expected = {f'/robot_state_estimate/{n}' for n in started}
+    assert nodes('playback.launch', f'bag:={bag}', f'estimator:={estimator}', 'rviz:=false') == \
+        expected | {'/robot_state_publisher', '/odometry_path', '/player'}
+    p = params('playback.launch', f'bag:={bag}', f'estimator:={estimator}')
+    assert p['/use_sim_time'] is True
+    assert [n for n in started if p[f'/robot_state_estimate/{n}/publish_tf']] == \
+        ['ekf' if 'ekf' in started else 'dead_reckoning']
+    proc = roslaunch('--args', '/player', 'diffbot', 'playback.launch', f'bag:={bag}',
+                     f'estimator:={estimator}', 'record:=true')
+    assert proc.returncode == 0, proc.stderr
+    words = proc.stdout.split()
+    waits = {words[i + 1] for i, w in enumerate(words) if w == '--wait-for'}
+    assert waits == expected | {'/playback_record'} and f'--clock --rate 1.0 {bag} --topics' in proc.stdout
+
+
+def test_playback_of_another_estimator_stops_with_a_sentence():
+    proc = roslaunch('--nodes', 'diffbot', 'playback.launch', 'bag:=x.bag', 'estimator:=kalman')
+    assert proc.returncode != 0 and 'is not ekf, dead_reckoning or both' in proc.stdout + proc.stderr

@@ -49,6 +49,17 @@ def wait_for_output(launch, text, timeout):
         time.sleep(1.0)
 
 
+def shot_once(launch, display, shot, text, timeout, settle=5.0):
+    """Once ``text`` is in the launch's output, ``settle`` s more, a screenshot to ``shot``: its
+    pixels and the launch's output. The launch is stopped."""
+    try:
+        wait_for_output(launch, text, timeout)
+        time.sleep(settle)
+        return screenshot(display, shot), launch.output()
+    finally:
+        launch.stop()
+
+
 def assert_no_display_error(rgb, shot, output):
     red_names = colour_pixels(rgb[DISPLAY_NAMES], ERROR_TEXT, 60)
     assert red_names == 0, f'a display is in error (red name in the Displays panel of {shot})'
@@ -69,13 +80,7 @@ def test_rviz_shows_the_reference_path_and_no_display_error(tmp_path):
     with xvfb(tmp_path) as display, ros_graph(tmp_path) as env:
         env['DISPLAY'] = display
         launch = RosLaunch('sim.launch', {'rviz': True}, env, tmp_path / 'launch.log')
-        try:
-            wait_for_output(launch, 'controller on the', 90.0)     # the robot starts driving
-            time.sleep(5.0)
-            rgb = screenshot(display, shot)
-            output = launch.output()
-        finally:
-            launch.stop()
+        rgb, output = shot_once(launch, display, shot, 'controller on the', 90.0)   # it starts driving
     # The path is 2.5 m long and 15 mm wide at 400 px/m: about 6000 pixels when all in view.
     assert_shows(rgb, shot, REFERENCE_COLOUR, 3000, 'the reference path colour')
     assert_no_display_error(rgb, shot, output)
@@ -93,12 +98,8 @@ def test_rviz_on_the_laptop_shows_no_display_error_while_the_robots_clock_is_2_s
             controller = RosLaunch('controller.launch', {'sim': False, 'rviz': True}, laptop_env,
                                    tmp_path / f'controller{offset:+g}.log', netns=hosts.laptop_ns)
             try:
-                wait_for_output(controller, CLOCK_HOLD, 90.0)
-                time.sleep(5.0)
-                rgb = screenshot(display, shot)
-                output = controller.output()
+                rgb, output = shot_once(controller, display, shot, CLOCK_HOLD, 90.0)
             finally:
-                controller.stop()
                 plant.stop(grace=2.0)       # its nodes do not end under libfaketime
                 kill_in_netns(hosts.robot_ns)
             assert_shows(rgb, shot, REFERENCE_COLOUR, 3000, 'the reference path colour')
@@ -113,13 +114,7 @@ def test_rviz_shows_the_played_back_estimates_and_ground_truth_paths(tmp_path):
         env['DISPLAY'] = display
         launch = RosLaunch('playback.launch', {'bag': REPO / 'bags' / 'paper.bag', 'rate': 2.0},
                            env, tmp_path / 'launch.log')
-        try:
-            wait_for_output(launch, 'Done.', 120.0)               # rosbag play's last line
-            time.sleep(3.0)
-            rgb = screenshot(display, shot)
-            output = launch.output()
-        finally:
-            launch.stop()
+        rgb, output = shot_once(launch, display, shot, 'Done.', 120.0, settle=3.0)   # rosbag play's last line
     # Each path is 2.5 m long at 400 px/m (1000 px), the EKF's 3 px wide on top of the truth's 8 px.
     assert_shows(rgb, shot, EKF_PATH_COLOUR, 1500, 'the EKF path colour')
     assert_shows(rgb, shot, TRUTH_PATH_COLOUR, 2000, 'the ground truth path colour')
