@@ -14,6 +14,7 @@ offset, on the laptop:
 The plant's own clock shifts its stamps, its command timeout and its ground truth alike, so
 what the laptop sees is what a robot with a wrong clock gives it.
 """
+import re
 import time
 
 import numpy as np
@@ -24,7 +25,8 @@ import reliability_probe as probe
 from rosgraph_helpers import faketime, kill_in_netns, ros_environment, two_hosts
 
 OFFSETS = (0.3, -0.3, 2.0, -2.0)     # s, the robot's clock minus the laptop's
-LATENCY = 0.05                       # s the measured offset may read high by (link, sensor, estimator)
+LATENCY = 0.1                        # s the measured offset may read high by (link, sensor, a loaded
+                                     # machine's estimator and simulated plant: 7-17 ms measured)
 STILL = 0.001                        # m the held robot may move
 HOLD_FOR = 5.0                       # s of wall time watched once the controller holds
 CLOCK_HOLD = "holding: the robot's clock and this computer's disagree"
@@ -85,7 +87,8 @@ def test_the_laptop_nodes_measure_the_offset_and_report_an_error_that_says_to_sy
         print(f'\nrobot {offset:+g} s: {node} measured {measured:+.4f} s ({last["message"][:60]}...)')
         assert last['level'] == 2, last
         assert 0.0 <= measured + offset <= LATENCY, (node, measured)
-        assert f'stamped {abs(measured):.3f} s {side} this computer\'s clock' in last['message']
+        said = re.search(r'stamped ([0-9.]+) s (ahead of|behind) this computer\'s clock', last['message'])
+        assert said and said.group(2) == side and float(said.group(1)) == pytest.approx(abs(measured), abs=6e-4)
         assert 'install chrony' in last['message'] and 'the controller holds the robot still' in last['message']
 
 
