@@ -187,7 +187,7 @@ def test_the_closed_loop_completes_over_the_wifi_within_the_perfect_links_bounds
     for run in runs:
         print(f'\n{describe(run)}; {run.metrics.rms_cross_track / wire.metrics.rms_cross_track:.2f} '
               f'times the perfect link\'s cross-track')
-    for run in runs:
+    for run in runs[1:]:            # the perfect link's own run is test_ros_two_hosts.py's business
         assert run.end_reason == 'goal_reached', run.name
         assert run.metrics.goal_distance <= 0.05, run.name
         assert run.metrics.rms_cross_track < RMS, run.name
