@@ -12,9 +12,6 @@
      record:=true bag:=FILE          rosbag record of the plant's topics and both estimates
      sim:=true                       the plant is simulated: use /clock (use_sim_time)
      exit_when_done:=true            end the whole launch once the trajectory is done
-     compiled:=false                 the estimator nodes run their classes instead of the
-                                     compiled pipeline (the same estimates; default:
-                                     config/ros.yaml estimator.compiled)
      cmd_vel_stamped:=false          do not also publish each computed command on
                                      /robot_controller/cmd_vel_stamped (geometry_msgs/
                                      TwistStamped, stamped with its estimate's stamp)
@@ -35,7 +32,6 @@
   <arg name="bag" default="$(eval optenv('ROS_HOME', env('HOME') + '/.ros') + '/diffbot.bag')"/>
   <arg name="respawn" default="false"/>
   <arg name="cmd_vel_stamped" default="true"/>
-  <arg name="compiled" default=""/>
   <arg name="sim" default="false"/>
   <arg name="use_sim_time" default="$(arg sim)"/>
   <!-- false when another launch file of the same roslaunch (sim.launch) loaded them already -->
@@ -49,7 +45,6 @@
   <include file="$(dirname)/estimators.launch">
     <arg name="tf" value="$(arg estimator)"/>
     <arg name="ekf" value="$(arg ekf)"/>
-    <arg name="compiled" value="$(arg compiled)"/>
   </include>
 
   <node name="trajectory" pkg="diffbot" type="trajectory" output="screen" respawn="true"/>

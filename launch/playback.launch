@@ -18,7 +18,6 @@
      record:=true out:=FILE     rosbag record of the played topics and the estimates made here
                                 (`python -m diffbot replay FILE` reads it)
      exit_when_done:=true       end the whole launch once the bag has been played
-     compiled:=false            the estimator nodes run their classes
      The estimates are those of `python -m diffbot replay FILE` (test/test_ros_playback.py). -->
 <launch>
   <arg name="bag"/>
@@ -30,7 +29,6 @@
   <arg name="record" default="false"/>
   <arg name="out" default="$(eval optenv('ROS_HOME', env('HOME') + '/.ros') + '/diffbot_playback.bag')"/>
   <arg name="exit_when_done" default="false"/>
-  <arg name="compiled" default=""/>
   <arg name="played" value="/joint_states /imu/data /cmd_vel /ground_truth/odom"/>
   <arg name="estimates" value="$(eval {'both': '/robot_pose_ekf /robot_pose_estimated', 'ekf': '/robot_pose_ekf', 'dead_reckoning': '/robot_pose_estimated'}.get(estimator, ''))"/>
   <arg name="path_topics" value="$(eval '[' + ', '.join(estimates.split() + ['/ground_truth/odom']) + ']')"/>
@@ -43,7 +41,6 @@
     <arg name="run" value="$(arg estimator)"/>
     <arg name="tf" value="$(eval 'dead_reckoning' if estimator == 'dead_reckoning' else 'ekf')"/>
     <arg name="ekf" value="$(arg ekf)"/>
-    <arg name="compiled" value="$(arg compiled)"/>
   </include>
 
   <!-- the wheels' TF from the played /joint_states and the URDF, for the robot model -->
