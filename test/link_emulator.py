@@ -47,6 +47,7 @@ TUNSETIFF = 0x400454ca          # linux/if_tun.h
 IFF_TAP = 0x0002
 IFF_NO_PI = 0x1000
 STATS_PERIOD = 1.0              # s between snapshots of the counters
+PRIORITY = -5                   # niceness of the program: a link does not wait for a busy machine
 FRAME_MAX = 65536               # bytes read at most per frame
 
 
@@ -175,6 +176,7 @@ def wifi(stats: Path, log: Path, model: LinkModel = LinkModel(), seed: int = 1):
         flags = [f'--{name.replace("_", "-")}={value}' for name, value in asdict(model).items()]
         emulator = Process([sys.executable, str(PROGRAM), str(stats), dev_a, dev_b, *flags,
                             f'--seed={seed}'], dict(os.environ), log)
+        os.setpriority(os.PRIO_PROCESS, emulator.proc.pid, PRIORITY)    # the link is not this machine's
         try:
             deadline = time.monotonic() + 10.0
             while 'ready' not in emulator.output():

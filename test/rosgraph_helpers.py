@@ -194,6 +194,15 @@ def two_hosts(tmp: Path, subnet: str, port: int = 11311, link=veth) -> Iterator[
             core.stop()
 
 
+def own_cpu(process: Process, niceness: int = -5) -> Process:
+    """Run ``process`` (and what it starts from now on: roslaunch's nodes) ahead of this machine's
+    other work: the robot's side of a wall-clock test stands for a machine of its own, whose
+    simulated plant must keep real time (one that falls behind stalls the simulated robot while
+    the controller's reference goes on) however busy the shared machine is."""
+    os.setpriority(os.PRIO_PROCESS, process.proc.pid, niceness)
+    return process
+
+
 # ------------------------------------------------------------------------------- clocks
 FAKETIME_LIBS = sorted(Path('/usr/lib').glob('*/faketime/libfaketime.so.1'))
 

@@ -1,15 +1,16 @@
 """The paper's two machines over a busy 2.4 GHz WiFi instead of a wire.
 
 The namespaces of test_ros_two_hosts.py, the robot side on the wall clock as the hardware runs
-(plant.launch sim:=true use_sim_time:=false), the laptop running controller.launch to the end of
+(plant.launch sim:=true use_sim_time:=false; at a higher priority, as a machine of its own, and
+so is the emulated link: rosgraph_helpers.own_cpu), the laptop running controller.launch to the end of
 the paper trajectory. Three runs: over a veth pair (the perfect link), then over
 link_emulator.py's WiFi (both directions: 20 ms +- 10 ms, 5 % of the frames 100 ms later, 1 %
 lost, 2 Mbit/s; this machine's kernel has no netem), with every IMU sample sent and with the
 robot sending the mean of every 4 (plant.launch imu_average:=4). Over the WiFi, both ways:
 - the run ends at the goal, within 5 cm, and below 2 cm RMS cross-track: the bounds of the
   perfect link's tests (test_ros_two_hosts.py). The issue's target, twice the perfect link's
-  cross-track, is printed and in docs/ros.md (1.6 to 1.9 times was measured; 2.9 times once,
-  with the machine's load average at 7, the simulated plant falling behind its pace);
+  cross-track, is printed and in docs/ros.md (0.5 to 1.9 times was measured; more in two runs
+  at a load average of 7 before the robot's side ran ahead of the machine's other work);
 - the plant's command timeout (0.5 s without a command) never fires from the first motion to
   the end of the run (its guard's 'stops/command timed out' count, read on the robot);
 - the EKF accounts for every reading it received: fused, dropped by its stamp ordering and
@@ -39,7 +40,7 @@ from diffbot.ros.launcher import Process, RosLaunch
 from diffbot.trajectory import load_trajectory
 import link_emulator
 import reliability_probe as probe
-from rosgraph_helpers import launch_and_wait, ros_environment, two_hosts, veth
+from rosgraph_helpers import own_cpu, ros_environment, two_hosts, veth
 
 SUBNETS = {'wire': '10.232.3', 'wifi': '10.232.4', 'wifi_imu4': '10.232.5'}
 IMU_AVERAGE = 4              # samples per IMU message in the third run
@@ -87,8 +88,8 @@ def drive(tmp, name, link, **plant) -> Drive:
     robot, laptop = tmp / 'robot.jsonl', tmp / 'laptop.jsonl'
     with two_hosts(tmp, SUBNETS[name], link=link) as hosts:
         started = [
-            Process(['rosbag', 'record', '-O', str(robot_bag), *ROBOT_TOPICS, '__name:=robot_recorder'],
-                    hosts.robot_env, tmp / 'robot_record.log', netns=hosts.robot_ns),
+            own_cpu(Process(['rosbag', 'record', '-O', str(robot_bag), *ROBOT_TOPICS, '__name:=robot_recorder'],
+                            hosts.robot_env, tmp / 'robot_record.log', netns=hosts.robot_ns)),
             Process(['rosbag', 'record', '-O', str(laptop_bag), '/robot_pose_ekf'],
                     hosts.laptop_env, tmp / 'laptop_record.log', netns=hosts.laptop_ns),
             probe.start('record', [robot, '/diagnostics:diag'], hosts.robot_env, tmp / 'probe_robot.log',
@@ -96,8 +97,8 @@ def drive(tmp, name, link, **plant) -> Drive:
             probe.start('record', [laptop, '/robot_controller/status:string', '/diagnostics:diag'],
                         hosts.laptop_env, tmp / 'probe_laptop.log', netns=hosts.laptop_ns)]
         try:
-            started.append(RosLaunch('plant.launch', {'sim': True, 'use_sim_time': False, **plant},
-                                     hosts.robot_env, tmp / 'plant.log', netns=hosts.robot_ns))
+            started.append(own_cpu(RosLaunch('plant.launch', {'sim': True, 'use_sim_time': False, **plant},
+                                             hosts.robot_env, tmp / 'plant.log', netns=hosts.robot_ns)))
             controller = RosLaunch('controller.launch', {'sim': False, 'exit_when_done': True},
                                    hosts.laptop_env, tmp / 'controller.log', netns=hosts.laptop_ns)
             try:
