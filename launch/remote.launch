@@ -21,6 +21,7 @@
   <arg name="hardware" default="real"/>
   <arg name="hardware_launch" default=""/>
   <arg name="encoders" default="kernel"/>
+  <arg name="imu_average" default=""/>
   <!-- only the laptop's controller may drive the robot (see README, "Who may drive the robot") -->
   <arg name="allowed_publishers" default="/robot_controller/lqr_DR"/>
   <arg name="estimator" default="ekf"/>
@@ -29,6 +30,7 @@
   <arg name="rviz" default="false"/>
   <arg name="record" default="false"/>
   <arg name="bag" default="$(eval optenv('ROS_HOME', env('HOME') + '/.ros') + '/diffbot.bag')"/>
+  <arg name="exit_when_done" default="false"/>
 
   <machine name="robot" address="$(arg robot_address)" user="$(arg robot_user)"
            env-loader="$(arg robot_env_loader)" timeout="20"/>
@@ -40,6 +42,7 @@
     <arg name="hardware" value="$(arg hardware)"/>
     <arg name="hardware_launch" value="$(arg hardware_launch)"/>
     <arg name="encoders" value="$(arg encoders)"/>
+    <arg name="imu_average" value="$(arg imu_average)"/>
     <arg name="allowed_publishers" value="$(arg allowed_publishers)"/>
     <arg name="trajectory" value="$(arg trajectory)"/>
   </include>
@@ -52,5 +55,6 @@
     <arg name="rviz" value="$(arg rviz)"/>
     <arg name="record" value="$(arg record)"/>
     <arg name="bag" value="$(arg bag)"/>
+    <arg name="exit_when_done" value="$(arg exit_when_done)"/>
   </include>
 </launch>

@@ -44,6 +44,11 @@ covariance grows, ERROR with none. They are published on /diagnostics every
 frozen (the same values again and again) are not fused (counted as rejected ``imu/frozen``);
 readings at the sensor's range (clipped) are reported and left to the filter's gate, which
 rejects a rate that disagrees with the encoders (the orientation of such a reading is good).
+Off simulated time the node also reports the offset between the clock that stamps the sensor
+readings (the robot's) and its own, from their arrival times (diffbot.clock_offset, 'clock
+offset'; under use_sim_time it reports its ROS clock instead, since every node then runs on the
+one /clock). The readings are fed with their stamps as they are: the controller holds the robot
+while the offset is at ERROR (docs/ros.md, "Clocks").
 
 A clock that jumps back (a simulation restarted, a bag played in a loop: ROS time and the
 readings' stamps both go back by more than ``ekf.clock_jump_back``) starts the estimate over:
@@ -66,6 +71,7 @@ from geometry_msgs.msg import PoseWithCovarianceStamped, Twist
 from nav_msgs.msg import Odometry
 
 from diffbot.bag.contract import OPTIONAL_SENSORS
+from diffbot.clock_offset import ClockOffsetMonitor
 from diffbot.diagnostics import FROZEN, ClockMonitor, Health, Level, SensorMonitor, estimator_health
 from diffbot.estimation import ESTIMATORS, SENSORS_USED, EstimationConfig, Pipeline, records
 from diffbot.estimation.mount import ImuMount, parse_mount
@@ -147,6 +153,8 @@ class EstimatorNode:
         self.combined_pub = publisher(combined, PoseWithCovarianceStamped, queue_size=q) if combined else None
         self.watchdog = ReachableWatchdog(ros.watchdog.period, ros.watchdog.checks)
         self.monitors: dict[str, SensorMonitor] = {}
+        # the robot's clock against this one's, from the sensors' stamps (reported off sim time)
+        self.clock_offset = ClockOffsetMonitor('the sensor readings', diagnostics.clock_offset)
         if use_joint_states:
             self._watch('joint_states', ros.topics.joint_states, rospy.AnyMsg, self.on_joint_state, q,
                         diagnostics.joint_states, PLANT_CHECK,
@@ -223,6 +231,7 @@ class EstimatorNode:
             monitor.rejected(exc.reason, now)
             return self._reject('joint_states', exc)
         monitor.reading(now, float(r['stamp']), (float(r['left']), float(r['right'])), changing=self._moving)
+        self.clock_offset.reading(now, float(r['stamp']))
         self._take(float(r['stamp']))
 
     def _imu(self, now: float, msg: rospy.AnyMsg) -> None:
@@ -234,6 +243,7 @@ class EstimatorNode:
             monitor.rejected(exc.reason, now)
             return self._reject('imu', exc)
         verdict = monitor.reading(now, float(r['stamp']), values, ranged=values[:3])
+        self.clock_offset.reading(now, float(r['stamp']))
         if verdict == FROZEN:          # stale values, orientation included: not fused
             count = self._count('imu/frozen')
             rospy.logwarn_throttle(5.0, f'{self.name}: the IMU repeats the same reading: not fused '
@@ -253,6 +263,7 @@ class EstimatorNode:
             monitor.rejected(exc.reason, now)
             return self._reject(kind, exc)
         monitor.reading(now, float(r['stamp']))
+        self.clock_offset.reading(now, float(r['stamp']))
         self._take(float(r['stamp']))
 
     def _mount_from_tf(self, imu_frame: str) -> None:
@@ -356,13 +367,18 @@ class EstimatorNode:
 
     def _summary(self) -> None:
         self._drain()
-        rejected = dict(Counter(self.pipeline.rejections) + self.rejected)
+        with self._feed_lock:            # the counts of one moment: no reading is being fed
+            received = {s: m.received for s, m in self.monitors.items() if s != 'cmd_vel'}
+            waiting = len(self.pipeline.ordering)
+            rejected = dict(Counter(self.pipeline.rejections) + self.rejected)
+            accepted = dict(self.pipeline.stats.accepted)
         dropped = ''
         if self.pipeline.ordering.dropped:
             dropped = f', the first reading dropped out of order stamped {self.pipeline.ordering.first_dropped:.3f} s'
-        rospy.loginfo(f'{self.name}: accepted {dict(self.pipeline.stats.accepted)}, '
-                      f'rejected {rejected or "nothing"}{dropped}, {self.published} estimates '
-                      f'published, inbox at most {self.inbox_max} deep')
+        rospy.loginfo(f'{self.name}: accepted {accepted} of {received} received, '
+                      f'rejected {rejected or "nothing"}{dropped}, {waiting} readings and commands '
+                      f'waiting in the stamp order, {self.published} estimates published, inbox at '
+                      f'most {self.inbox_max} deep')
 
     def _reject(self, topic: str, exc: convert.RejectedMessage) -> None:
         count = self._count(f'{topic}/{exc.reason}')
@@ -429,7 +445,8 @@ class EstimatorNode:
         if OUT_OF_ORDER in rejections:
             extra.append(('first_out_of_order_stamp', f'{self.pipeline.ordering.first_dropped:.3f}'))
         estimate = estimator_health('estimate', {s: inputs[s] for s in self.fused}, self._latest, extra)
-        return [estimate] + list(inputs.values()) + ([clock] if clock is not None else [])
+        clocks = [clock] if clock is not None else [self.clock_offset.health(now)]
+        return [estimate] + list(inputs.values()) + clocks
 
 
 def main() -> None:

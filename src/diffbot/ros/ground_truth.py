@@ -2,13 +2,13 @@
 /ground_truth/path (the simulated plant and the emulated hardware publish it; the robot has none)."""
 from __future__ import annotations
 
-from collections import deque
 
 import tf2_ros
 from nav_msgs.msg import Odometry, Path
 
 from diffbot.ros import frames
-from diffbot.ros.plant_convert import odometry_from_ground_truth, pose_stamped, sec_to_stamp, transform_from_pose
+from diffbot.ros.plant_convert import odometry_from_ground_truth, transform_from_pose
+from diffbot.ros.path_trail import PathTrail
 from diffbot.ros.watchdog import publisher
 from diffbot.types import GroundTruth, Pose2D
 
@@ -24,11 +24,10 @@ class GroundTruthPublisher:
         self.frames = ros.frames
         self.start = start
         self.period = 1.0 / plant.ground_truth_rate
-        self.spacing = plant.path_spacing
         self.pub = publisher(ros.topics.ground_truth, Odometry, queue_size=plant.queue_size)
         self.path_pub = publisher(ros.topics.ground_truth_path, Path, queue_size=2)
         self.tf = tf2_ros.TransformBroadcaster()
-        self._path: deque = deque(maxlen=plant.path_poses)
+        self._path = PathTrail(plant.path_spacing, plant.path_poses)
         self._next = 0.0
         self._next_path = 0.0
 
@@ -46,14 +45,7 @@ class GroundTruthPublisher:
             GroundTruth(stamp, truth.pose, truth.v, truth.omega, truth.v_left, truth.v_right),
             f.odom, f.ground_truth))
         self.tf.sendTransform(transform_from_pose(stamp, truth.pose, f.odom, f.ground_truth))
-        last = self._path[-1] if self._path else None
-        p = truth.pose
-        if last is None or (last.x - p.x) ** 2 + (last.y - p.y) ** 2 >= self.spacing ** 2:
-            self._path.append(p)
+        self._path.add(truth.pose)
         if truth.stamp >= self._next_path:
             self._next_path = truth.stamp + self.PATH_PERIOD
-            msg = Path()
-            msg.header.stamp = sec_to_stamp(stamp)
-            msg.header.frame_id = f.odom
-            msg.poses = [pose_stamped(stamp, q, f.odom) for q in self._path]
-            self.path_pub.publish(msg)
+            self.path_pub.publish(self._path.message(stamp, f.odom))
