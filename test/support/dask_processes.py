@@ -20,7 +20,8 @@ from distributed import Client
 
 from diffbot.ros.launcher import Process, free_port
 
-TEST = Path(__file__).resolve().parent
+SUPPORT = Path(__file__).resolve().parent
+TEST = SUPPORT.parent
 SRC = TEST.parent / 'src'
 DASK = str(Path(sys.executable).parent / 'dask')
 START_TIMEOUT = 60.0        # s for the scheduler to answer and the workers to join
@@ -35,7 +36,8 @@ class DaskProcesses:
         self.dashboard_port = free_port()
         self.address = f'tcp://127.0.0.1:{self.port}'
         self.env = {**os.environ, 'DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES': '1',
-                    'PYTHONPATH': os.pathsep.join(filter(None, [str(SRC), str(TEST), os.environ.get('PYTHONPATH')]))}
+                    'PYTHONPATH': os.pathsep.join(filter(None, [str(SRC), str(TEST), str(SUPPORT),
+                                                                os.environ.get('PYTHONPATH')]))}
         self.scheduler = None
         self.workers: dict[str, Process] = {}
 
