@@ -27,6 +27,7 @@ def quick(tmp_path_factory):
     return bench_cli.run_bench(QUICK, tmp_path_factory.mktemp('bench'))
 
 
+@pytest.mark.ros
 def test_quick_bench_measures_every_figure(quick):
     figures, ratios, failed = quick
     assert failed == {}
@@ -46,6 +47,7 @@ def test_quick_bench_measures_every_figure(quick):
                                         'replay ekf / generic read-only rate'}
 
 
+@pytest.mark.ros
 def test_report_has_a_row_per_figure_and_comparison(quick, tmp_path):
     figures, ratios, _ = quick
     text = report(figures, ratios, QUICK, quick=True)
