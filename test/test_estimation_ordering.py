@@ -111,7 +111,7 @@ def test_a_reading_older_than_what_was_released_is_dropped_and_counted():
 
 def test_a_full_order_releases_its_oldest_reading_early():
     order = warm(Ordering(max_wait=0.1))                     # the IMU stays at 0.95 s: wheels wait
-    capacity = order.held.size
+    capacity = order.waiting.size
     out = []
     for k in range(capacity + 5):
         out += push(order, WHEELS, 1.0 + 1e-6 * k, k)

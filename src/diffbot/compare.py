@@ -200,12 +200,12 @@ def write_report(results: dict, config: CompareConfig, out_md: Path, elapsed: fl
 
 def plot_results(results: dict, config: CompareConfig, path: Path) -> None:
     """Grouped bars: RMS cross-track per controller and estimator, one panel per scenario."""
-    from diffbot.plotting import _pyplot
-    plt = _pyplot()
+    from diffbot.plotting import figure
     n = len(config.scenarios)
     cols = min(n, 4)
     rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 3.2 * rows), squeeze=False)
+    fig = figure(figsize=(4 * cols, 3.2 * rows))
+    axes = fig.subplots(rows, cols, squeeze=False)
     width = 0.8 / len(config.estimators)
     x = np.arange(len(config.controllers))
     for ax, scenario in zip(axes.flat, config.scenarios):
@@ -223,4 +223,3 @@ def plot_results(results: dict, config: CompareConfig, path: Path) -> None:
     axes.flat[0].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
-    plt.close(fig)

@@ -1,4 +1,8 @@
-"""Plots of paths (matplotlib, written to PNG without a display)."""
+"""Plots of paths (matplotlib, written to PNG without a display).
+
+The figures are drawn on matplotlib's Agg canvas directly, without pyplot (which would import
+every backend and a state machine the command line does not need).
+"""
 from __future__ import annotations
 
 from pathlib import Path
@@ -7,18 +11,21 @@ from typing import Mapping, Optional
 import numpy as np
 
 
-def _pyplot():
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-    return plt
+def figure(**kwargs):
+    """A matplotlib Figure on an Agg canvas (``Figure.savefig`` writes it); kwargs as Figure's.
+    matplotlib is imported here, when a plot is drawn: it takes a while to import."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    fig = Figure(**kwargs)
+    FigureCanvasAgg(fig)
+    return fig
 
 
 def plot_paths(path: Path, paths: Mapping[str, np.ndarray], truth: Optional[np.ndarray] = None,
                title: str = '', reference: Optional[np.ndarray] = None) -> None:
     """Draw named (k, 2) x-y paths in metres, with truth and reference when given, to ``path``."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 6))
+    fig = figure(figsize=(7, 6))
+    ax = fig.subplots()
     if reference is not None and len(reference):
         ax.plot(reference[:, 0], reference[:, 1], 'k--', lw=1, label='reference')
     if truth is not None and len(truth):
@@ -35,16 +42,15 @@ def plot_paths(path: Path, paths: Mapping[str, np.ndarray], truth: Optional[np.n
         ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)
 
 
 def plot_run(path: Path, run) -> None:
     """A closed-loop run: reference, true and estimated paths, and the cross-track error over time."""
     from diffbot.closed_loop import RUN_HEADER
-    plt = _pyplot()
     col = {name: i for i, name in enumerate(RUN_HEADER)}
     r = run.rows
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 5), gridspec_kw={'width_ratios': [1.2, 1]})
+    fig = figure(figsize=(12, 5))
+    ax, ax2 = fig.subplots(1, 2, gridspec_kw={'width_ratios': [1.2, 1]})
     ax.plot(run.reference[:, 1], run.reference[:, 2], 'k--', lw=1, label='reference')
     ax.plot(r[:, col['true_x']], r[:, col['true_y']], lw=2, label='true path')
     ax.plot(r[:, col['est_x']], r[:, col['est_y']], lw=1, label=f'estimate ({run.estimator})')
@@ -60,4 +66,3 @@ def plot_run(path: Path, run) -> None:
     ax2.grid(True, alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)

@@ -88,10 +88,10 @@ def run_replay(bag: str | Path, estimators: Sequence[str], topics: Topics = Topi
     config = load_estimation_config() if config is None else config
     pipelines = {name: Pipeline(name, geometry, config, mount=mount, ordered=True) for name in estimators}
     data = read_bag(bag, topics, imu_frame=imu_frame, progress=progress)
-    fed = fed_readings(data, topics, use_bag_mount=mount is None and mount_from_bag)
+    order = feeding_order(data, topics, use_bag_mount=mount is None and mount_from_bag)
     tracks, metrics = {}, {}
     for name, pipeline in pipelines.items():
-        rows = np.concatenate([pipeline.feed(fed), pipeline.flush()])
+        rows = np.concatenate([pipeline.feed(data.readings, order), pipeline.flush()])
         tracks[name] = EstimateTrack(name, rows)
         a = tracks[name].array()
         m = {'estimates': int(len(a)), 'rejected': dict(pipeline.rejections)}
@@ -105,16 +105,19 @@ def run_replay(bag: str | Path, estimators: Sequence[str], topics: Topics = Topi
     return ReplayResult(tracks, data.truth, metrics, data.error or _reading_error(bag, data, topics))
 
 
-def fed_readings(data: BagData, topics: Topics, use_bag_mount: bool) -> np.ndarray:
-    """The bag's readings in the order the estimators take them: the recorder's interleaving of
-    the sensor topics undone (estimation.ordering.recorder_interleave); the bag's mounts
-    dropped unless ``use_bag_mount``."""
-    readings = data.readings
-    if not use_bag_mount:
-        readings = readings[readings['kind'] != MOUNT]
+def feeding_order(data: BagData, topics: Topics, use_bag_mount: bool) -> np.ndarray:
+    """The positions of the bag's readings in the order the estimators take them: the
+    recorder's interleaving of the sensor topics undone (estimation.ordering.
+    recorder_interleave); the bag's mounts left out unless ``use_bag_mount``."""
+    kinds, stamps = data.readings['kind'], data.readings['stamp']
+    taken = np.flatnonzero(kinds != MOUNT) if not use_bag_mount else np.arange(len(kinds))
     expected = np.array([topics.sensor_topic(kind) in data.available for kind in SENSOR_KINDS])
-    order = recorder_interleave(readings['kind'], readings['stamp'], expected, RECORDER_LAG)
-    return readings[order]
+    return taken[recorder_interleave(kinds[taken], stamps[taken], expected, RECORDER_LAG)]
+
+
+def fed_readings(data: BagData, topics: Topics, use_bag_mount: bool) -> np.ndarray:
+    """The bag's readings in the order the estimators take them (``feeding_order``)."""
+    return data.readings[feeding_order(data, topics, use_bag_mount)]
 
 
 def _reading_error(bag, data: BagData, topics: Topics) -> Optional[str]:

@@ -88,7 +88,9 @@ class _Read:
         self.path, self.imu_frame, self.progress = path, imu_frame, progress
         self.wanted = topics.kinds()
         self.store = get_typestore(Stores.ROS1_NOETIC)
-        self.parts: list = []                  # (bag_time (k,), READINGs (k,)) in bag order
+        self.readings = np.empty(0, records.READING)   # in bag order: the first n rows
+        self.bag_time = np.empty(0)
+        self.n = 0
         self.truth: list = []                  # (k, 4) arrays
         self.available: dict = {}
         self.rejected: dict = {}
@@ -111,10 +113,20 @@ class _Read:
                     reader.close()
         except BagError as exc:
             error = str(exc)
-        readings = np.concatenate([records.readings(0)] + [p[1] for p in self.parts])
-        bag_time = np.concatenate([np.zeros(0)] + [p[0] for p in self.parts])
         truth = np.concatenate([np.zeros((0, 4))] + self.truth)
-        return BagData(readings, bag_time, truth, self.available, self.message_count, self.rejected, error)
+        return BagData(self.readings[:self.n], self.bag_time[:self.n], truth, self.available, self.message_count,
+                       self.rejected, error)
+
+    def _append(self, bag_time: np.ndarray, readings: np.ndarray) -> None:
+        """Readings at the end of those read (room for the bag's messages is made once)."""
+        end = self.n + len(readings)
+        if end > len(self.readings):
+            grown = max(end, self.message_count, 2 * len(self.readings))
+            self.readings = np.concatenate([self.readings[:self.n], np.empty(grown - self.n, records.READING)])
+            self.bag_time = np.concatenate([self.bag_time[:self.n], np.empty(grown - self.n)])
+        self.readings[self.n:end] = readings
+        self.bag_time[self.n:end] = bag_time
+        self.n = end
 
     # ------------------------------------------------------------------------ the two ways in
     def _indexed(self, reader: ArrayIndexReader) -> None:
@@ -200,13 +212,13 @@ class _Read:
                 decoded[sel[fits]] = True
         keep = decoded & ~is_truth
         if keep.all():
-            self.parts.append((bag_time, out))
+            self._append(bag_time, out)
             return
         # the rest one by one, in bag order, between the runs decoded together
         run_start = 0
         for i in np.flatnonzero(~decoded).tolist():
             sel = np.flatnonzero(keep[run_start:i]) + run_start
-            self.parts.append((bag_time[sel], out[sel]))
+            self._append(bag_time[sel], out[sel])
             try:
                 raw = _record_data(buf, int(offsets[i]), int(times[i]))
             except (struct.error, KeyError, IndexError) as exc:
@@ -215,7 +227,7 @@ class _Read:
             self._one(self.wanted[conn.topic], conn.topic, conn.msgtype, float(bag_time[i]), raw)
             run_start = i + 1
         sel = np.flatnonzero(keep[run_start:]) + run_start
-        self.parts.append((bag_time[sel], out[sel]))
+        self._append(bag_time[sel], out[sel])
 
     def _one(self, kind: str, topic: str, msgtype: str, bag_time: float, raw: bytes) -> None:
         """One message through rosbags' generic deserialiser; a corrupt one is counted."""
@@ -233,7 +245,7 @@ class _Read:
             self._reject(topic, str(exc))
             return
         if rows:
-            self.parts.append((np.full(len(rows), bag_time), np.array(rows, dtype=records.READING)))
+            self._append(np.full(len(rows), bag_time), np.array(rows, dtype=records.READING))
 
     def _reject(self, topic: str, reason: str) -> None:
         key = f'{topic}/{reason}'

@@ -1,7 +1,7 @@
 """A measurement given to a filter by hand: a vector of named state quantities with a covariance.
 
 The sensors' readings become measurements inside the compiled pipeline (diffbot.estimation.
-sensors); this value type is the door of a filter used alone (diffbot.estimation.ekf), checked
+sensors); this value type is what a filter used alone takes (diffbot.estimation.ekf), checked
 as the compiled code checks a measurement it makes.
 """
 from __future__ import annotations

@@ -6,12 +6,12 @@ in the order of the messages' stamps instead makes its result a function of the 
 node online and ``python -m diffbot replay`` offline compute the same estimates.
 
 Each sensor stream arrives in its own stamp order (one TCP connection). The stamp order keeps,
-per stream, the newest stamp seen (its watermark) and releases a held reading once every live
+per stream, the newest stamp seen (its watermark) and releases a waiting reading once every live
 stream's watermark has reached the reading's stamp: nothing older can still come. A stream whose
 watermark trails the newest stamp of all by more than ``max_wait`` counts as silent (a dropout, a
 sensor that is not there) and is not waited for; a stream not heard from yet is waited for during
 the first ``max_wait`` after the first reading. Ties go in the order of the streams (records.KINDS),
-then of arrival. A command, stamped on arrival (nothing older can follow it), is held and
+then of arrival. A command, stamped on arrival (nothing older can follow it), waits and is
 released between the streams' readings by its stamp without being waited for. A reading older
 than one already released is dropped and counted.
 
@@ -34,7 +34,7 @@ from diffbot.jit import njit
 #: Readings the order holds at the most: when it is full, the oldest is released early.
 CAPACITY = 4096
 _STREAMS = len(SENSOR_KINDS)
-_COMMAND_RANK = _STREAMS            # a held command goes after the streams' readings on a tie
+_COMMAND_RANK = _STREAMS            # a waiting command goes after the streams' readings on a tie
 
 ORDER = np.dtype([
     ('max_wait', np.float64),                   # s
@@ -42,10 +42,10 @@ ORDER = np.dtype([
     ('released', np.float64),                   # s, the newest stamp released
     ('first', np.float64),                      # s, the oldest stamp seen
     ('arrivals', np.int64),                     # readings taken so far (their arrival order)
-    ('held', np.int64),                         # readings held now (rows 0 .. held - 1)
+    ('count', np.int64),                        # readings waiting now (rows 0 .. count - 1)
     ('dropped', np.int64),                      # readings dropped: older than one released
     ('first_dropped', np.float64),              # s, the oldest stamp dropped
-    ('key_stamp', np.float64, CAPACITY),        # each held reading's place: stamp,
+    ('key_stamp', np.float64, CAPACITY),        # each waiting reading's place: stamp,
     ('key_rank', np.int64, CAPACITY),           # its stream's rank,
     ('key_arrival', np.int64, CAPACITY),        # and its arrival
 ])
@@ -53,7 +53,7 @@ ORDER = np.dtype([
 
 class Ordering:
     """A stamp order's state (``order``, an ORDER record in an array of one) and the readings
-    it holds (``held``)."""
+    it holds (``waiting``: a READING array)."""
 
     def __init__(self, max_wait: float):
         if not max_wait > 0.0:
@@ -65,7 +65,7 @@ class Ordering:
         o['released'] = -math.inf
         o['first'] = math.inf
         o['first_dropped'] = math.inf
-        self.held = np.zeros(CAPACITY, READING)
+        self.waiting = np.zeros(CAPACITY, READING)
 
     @property
     def dropped(self) -> int:
@@ -78,13 +78,13 @@ class Ordering:
         return float(self.order[0]['first_dropped'])
 
     def __len__(self) -> int:
-        return int(self.order[0]['held'])
+        return int(self.order[0]['count'])
 
     def push(self, reading: np.ndarray) -> Optional[np.ndarray]:
         """Take one reading (a READING array of one; ``push``); when the order is full, the
-        oldest reading it held, released early to make room (an array of one), else None."""
+        oldest reading waiting, released early to make room (an array of one), else None."""
         early = self.release(any_held=True) if full(self.order[0]) else None
-        push(self.order[0], self.held, reading[0])
+        push(self.order[0], self.waiting, reading[0])
         return early
 
     def release(self, any_held: bool = False) -> Optional[np.ndarray]:
@@ -92,40 +92,40 @@ class Ordering:
         ``any_held``, whatever the streams: ``release_any``); None otherwise."""
         out = np.zeros(1, READING)
         go = release_any if any_held else release
-        return out if go(self.order[0], self.held, out) else None
+        return out if go(self.order[0], self.waiting, out) else None
 
 
 @njit
 def full(o):
     """Whether the order holds CAPACITY readings: the oldest must be released before the next
     reading is pushed."""
-    return o.held >= CAPACITY
+    return o.count >= CAPACITY
 
 
 @njit
-def push(o, held, r):
+def push(o, waiting, r):
     """Take reading r (not a mount; the order not ``full``): hold it, or drop it (counted) when
-    it is older than what was released already. A command is held at its arrival stamp, not
+    it is older than what was released already. A command waits at its arrival stamp and is not
     waited for."""
     stamp = r.stamp
     if r.kind == COMMAND:
-        _insert(o, held, r, max(stamp, o.released), _COMMAND_RANK)
+        _insert(o, waiting, r, max(stamp, o.released), _COMMAND_RANK)
         return
     if stamp < o.released:
         o.dropped += 1
         o.first_dropped = min(o.first_dropped, stamp)
     else:
-        _insert(o, held, r, stamp, r.kind)
+        _insert(o, waiting, r, stamp, r.kind)
     if stamp > o.watermark[r.kind]:
         o.watermark[r.kind] = stamp
     o.first = min(o.first, stamp)
 
 
 @njit
-def release(o, held, out):
-    """Move the held reading that is next in stamp order into out[0] (a READING array) if every
+def release(o, waiting, out):
+    """Move the waiting reading that is next in stamp order into out[0] (a READING array) if every
     live stream has reached its stamp; False when none may go yet."""
-    if o.held == 0:
+    if o.count == 0:
         return False
     newest = -math.inf
     for w in o.watermark:
@@ -140,32 +140,32 @@ def release(o, held, out):
     i = _oldest(o)
     if o.key_stamp[i] > ready_until:
         return False
-    _take(o, held, i, out)
+    _take(o, waiting, i, out)
     return True
 
 
 @njit
-def release_any(o, held, out):
-    """Move the oldest held reading into out[0], whatever the streams (the end of a bag, a
-    shutdown); False when none is held."""
-    if o.held == 0:
+def release_any(o, waiting, out):
+    """Move the oldest waiting reading into out[0], whatever the streams (the end of a bag, a
+    shutdown); False when none is waiting."""
+    if o.count == 0:
         return False
-    _take(o, held, _oldest(o), out)
+    _take(o, waiting, _oldest(o), out)
     return True
 
 
 @njit
-def _take(o, held, i, out):
+def _take(o, waiting, i, out):
     o.released = max(o.released, o.key_stamp[i])
-    out[0] = held[i]
-    _remove(o, held, i)
+    out[0] = waiting[i]
+    _remove(o, waiting, i)
 
 
 @njit
 def _oldest(o):
-    """The row of the held reading first in order: (stamp, rank, arrival) smallest."""
+    """The row of the waiting reading first in order: (stamp, rank, arrival) smallest."""
     best = 0
-    for i in range(1, o.held):
+    for i in range(1, o.count):
         if (o.key_stamp[i] < o.key_stamp[best] or (o.key_stamp[i] == o.key_stamp[best] and (
                 o.key_rank[i] < o.key_rank[best] or (o.key_rank[i] == o.key_rank[best]
                                                      and o.key_arrival[i] < o.key_arrival[best])))):
@@ -174,29 +174,29 @@ def _oldest(o):
 
 
 @njit
-def _insert(o, held, r, stamp, rank):
-    i = o.held
-    held[i] = r
+def _insert(o, waiting, r, stamp, rank):
+    i = o.count
+    waiting[i] = r
     o.key_stamp[i], o.key_rank[i], o.key_arrival[i] = stamp, rank, o.arrivals
     o.arrivals += 1
-    o.held += 1
+    o.count += 1
 
 
 @njit
-def _remove(o, held, i):
-    """Remove held row i: the last row takes its place."""
-    last = o.held - 1
+def _remove(o, waiting, i):
+    """Remove waiting row i: the last row takes its place."""
+    last = o.count - 1
     if i != last:
-        held[i] = held[last]
+        waiting[i] = waiting[last]
         o.key_stamp[i], o.key_rank[i], o.key_arrival[i] = o.key_stamp[last], o.key_rank[last], o.key_arrival[last]
-    o.held = last
+    o.count = last
 
 
 @njit
 def recorder_interleave(kinds, stamps, expected, lag):
     """The order (indices) in which the replay hands a bag's readings to the stamp order.
 
-    A recorder held up for a moment (a loaded machine, a stalled link) writes one topic's
+    A recorder waiting up for a moment (a loaded machine, a stalled link) writes one topic's
     readings after newer ones of another. This re-interleaves the sensor topics by stamp, each
     kept in its own order (a stamp going back within a topic is left to the stamp order, which
     drops it as a node does). A reading waits until every sensor topic expected or seen has one

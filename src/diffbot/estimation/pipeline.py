@@ -32,7 +32,7 @@ SENSORS_USED = {'ekf': ('encoders', 'imu'), 'ekf_paper': ('encoders', 'imu'), 'd
 
 @dataclass
 class InputStats:
-    """Counts of what a pipeline let in and what its door rejected, by kind and reason."""
+    """Counts of what a pipeline let in and what its input checks rejected, by kind and reason."""
     accepted: Counter = field(default_factory=Counter)
     rejected: Counter = field(default_factory=Counter)
 
@@ -64,30 +64,32 @@ class Pipeline:
         """Load the compiled code (from numba's cache; compiled there first if it must be) now,
         not at the first reading: a node that took a second over its first readings would see
         its sensor streams' threads fall out of step."""
-        none = records.readings(0)
-        step.feed(self.settings, self.state.copy(), none, 0, self._out)
+        none, nowhere = records.readings(0), np.zeros(0, np.int64)
+        step.feed(self.settings, self.state.copy(), none, nowhere, 0, self._out)
         if self.ordering is not None:
             scratch = Ordering(self.config.reorder_wait)
-            step.feed_ordered(self.settings, self.state.copy(), scratch.order, scratch.held, none, 0, self._out,
-                              self._scratch)
-            step.flush(self.settings, self.state.copy(), scratch.order, scratch.held, self._out, self._scratch)
+            step.feed_ordered(self.settings, self.state.copy(), scratch.order, scratch.waiting, none, nowhere, 0,
+                              self._out, self._scratch)
+            step.flush(self.settings, self.state.copy(), scratch.order, scratch.waiting, self._out, self._scratch)
 
     # ------------------------------------------------------------------------------- feeding
-    def feed(self, readings: np.ndarray) -> np.ndarray:
-        """Run readings (a READING array, in arrival order) through the estimator; the estimates
-        they produced (an ESTIMATE array). A mount among them is applied at its place."""
-        out = self._buffer(readings.size)
+    def feed(self, readings: np.ndarray, index: Optional[np.ndarray] = None) -> np.ndarray:
+        """Run readings (a READING array) through the estimator, in arrival order: as they are,
+        or those of ``index`` (positions in readings) in its order; the estimates they produced
+        (an ESTIMATE array). A mount among them is applied at its place."""
+        index = np.arange(readings.size) if index is None else index
+        out = self._buffer(index.size)
         made, start = 0, 0
         while True:
             if self.ordering is None:
-                n, stop = step.feed(self.settings, self.state, readings, start, out[made:])
+                n, stop = step.feed(self.settings, self.state, readings, index, start, out[made:])
             else:
-                n, stop = step.feed_ordered(self.settings, self.state, self.ordering.order, self.ordering.held,
-                                            readings, start, out[made:], self._scratch)
+                n, stop = step.feed_ordered(self.settings, self.state, self.ordering.order, self.ordering.waiting,
+                                            readings, index, start, out[made:], self._scratch)
             made += n
-            if stop == readings.size:
+            if stop == index.size:
                 break
-            self.mount = ImuMount.from_quaternion(readings[stop]['orientation'])
+            self.mount = ImuMount.from_quaternion(readings[index[stop]]['orientation'])
             start = stop + 1
         return self._keep(out[:made])
 
@@ -96,7 +98,7 @@ class Pipeline:
         if self.ordering is None:
             return np.zeros(0, ESTIMATE)
         out = self._buffer(len(self.ordering))
-        n = step.flush(self.settings, self.state, self.ordering.order, self.ordering.held, out, self._scratch)
+        n = step.flush(self.settings, self.state, self.ordering.order, self.ordering.waiting, out, self._scratch)
         return self._keep(out[:n])
 
     def restart_ordering(self) -> None:
@@ -149,7 +151,7 @@ class Pipeline:
 
     @property
     def rejections(self) -> Counter:
-        """Every rejection so far by 'source/reason': the door's, the estimator's and the stamp
+        """Every rejection so far by 'source/reason': the input checks', the estimator's and the stamp
         order's drops ('order/out_of_order')."""
         counts = Counter(records.rejection_counts(self.state[0]['rejected']))
         if self.ordering is not None and self.ordering.dropped:
@@ -158,10 +160,10 @@ class Pipeline:
 
     @property
     def stats(self) -> InputStats:
-        """The readings let in by kind, and the door's rejections."""
+        """The readings let in by kind, and the input checks' rejections."""
         accepted = Counter({kind: int(n) for kind, n in zip(KINDS, self.state[0]['accepted'].tolist()) if n})
-        door = Counter({k: v for k, v in self.rejections.items() if k in records.DOOR_KEYS})
-        return InputStats(accepted, door)
+        checks = Counter({k: v for k, v in self.rejections.items() if k in records.INPUT_CHECK_KEYS})
+        return InputStats(accepted, checks)
 
     @property
     def x(self) -> np.ndarray:

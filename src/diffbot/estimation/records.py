@@ -50,13 +50,13 @@ ESTIMATE = np.dtype([
     ('twist_cov', np.float64, (2, 2)),   # of (v, omega)
 ])
 
-#: Where a rejected reading or measurement came from: the door of each reading kind, the clock,
+#: Where a rejected reading or measurement came from: the input checks of each reading kind, the clock,
 #: the stamp ordering, and the sensors as the filter sees them.
 SOURCES = ('wheels', 'imu', 'odometry', 'vo', 'command', 'clock', 'order', 'encoders', 'gyro', 'imu_orientation')
 (SOURCE_WHEELS, SOURCE_IMU, SOURCE_ODOMETRY, SOURCE_VO, SOURCE_COMMAND, SOURCE_CLOCK, SOURCE_ORDER, SOURCE_ENCODERS,
  SOURCE_GYRO, SOURCE_IMU_ORIENTATION) = range(len(SOURCES))
-#: The source of each reading kind's door, by kind (a mount has none).
-DOOR_SOURCE = (SOURCE_WHEELS, SOURCE_IMU, SOURCE_ODOMETRY, SOURCE_VO, SOURCE_COMMAND)
+#: The source of each reading kind's input checks, by kind (a mount has none).
+INPUT_SOURCE = (SOURCE_WHEELS, SOURCE_IMU, SOURCE_ODOMETRY, SOURCE_VO, SOURCE_COMMAND)
 
 #: Why it was rejected.
 REASONS = ('stamp', 'non_finite', 'out_of_range', 'jump_or_stamp', 'jumped_back', 'late', 'singular',
@@ -64,8 +64,8 @@ REASONS = ('stamp', 'non_finite', 'out_of_range', 'jump_or_stamp', 'jumped_back'
 (STAMP, NON_FINITE, OUT_OF_RANGE, JUMP_OR_STAMP, JUMPED_BACK, LATE, SINGULAR, GATE, NUMERIC, GAP,
  UNSUPPORTED, OUT_OF_ORDER) = range(len(REASONS))
 
-#: The door's own reasons (the pipeline's input checks), as opposed to its estimator's.
-DOOR_KEYS = frozenset(['wheels/stamp', 'wheels/non_finite', 'imu/stamp', 'imu/non_finite', 'imu/out_of_range',
+#: The input checks' own reasons, as opposed to the estimator's.
+INPUT_CHECK_KEYS = frozenset(['wheels/stamp', 'wheels/non_finite', 'imu/stamp', 'imu/non_finite', 'imu/out_of_range',
                        'odometry/stamp', 'odometry/non_finite', 'odometry/out_of_range', 'vo/stamp',
                        'vo/non_finite', 'clock/jumped_back', 'wheels/jump_or_stamp', 'command/non_finite',
                        'command/out_of_range'])
@@ -85,7 +85,7 @@ SETTINGS = np.dtype([
     ('n', np.int64),                     # size of the state x: 6 or 5 (EKF), 3 (dead reckoning), 5 (paper)
     ('x0', np.float64, 6),               # initial state (first n used)
     ('P0', np.float64, (6, 6)),          # its covariance (first n x n used)
-    # the door: what a reading must be to be let in
+    # the input checks: what a reading must be to be let in
     ('max_speed', np.float64),           # m/s, body or wheel
     ('max_rate', np.float64),            # rad/s, body yaw rate
     ('clock_jump_back', np.float64),     # s: a stamp this far behind the newest means the clock went back
@@ -136,7 +136,7 @@ STATE = np.dtype([
     ('P', np.float64, (6, 6)),           # dead reckoning x, y, theta; the paper's eq 6 state
     ('command', np.float64, 2),          # commanded (v_r, v_l), m/s; NaN: none yet
     ('mount', np.float64, (3, 3)),       # the IMU's mounting rotation, base_link <- IMU frame
-    # the door
+    # the input checks
     ('has_last', np.bool_), ('last_stamp', np.float64),   # s, the newest stamp let in
     ('accepted', np.int64, len(KINDS)),  # readings let in, by kind
     ('rejected', np.int64, (len(SOURCES), len(REASONS))),

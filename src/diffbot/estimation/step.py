@@ -1,7 +1,7 @@
 """One reading through an estimator: the only copy of the per-reading logic, compiled.
 
 For each reading (records.READING) ``step``:
-1. admits it (the door): a stamp that is set, finite values within what a small ground robot
+1. admits it (the input checks): a stamp that is set, finite values within what a small ground robot
    can do; a stamp far behind the newest one means the clock went back, and the estimate starts
    over;
 2. turns wheel angles into a wheel motion (the tracker: a stamp that does not advance or a step
@@ -28,7 +28,7 @@ import numpy as np
 
 from diffbot.estimation import dead_reckoning, kalman, model, ordering, paper, sensors
 from diffbot.estimation.mount import base_reading
-from diffbot.estimation.records import (COMMAND, DEAD_RECKONING, DOOR_SOURCE, EKF, GATE, IMU, JUMP_OR_STAMP,
+from diffbot.estimation.records import (COMMAND, DEAD_RECKONING, INPUT_SOURCE, EKF, GATE, IMU, JUMP_OR_STAMP,
                                         JUMPED_BACK, LATE, MOUNT, NON_FINITE, NUMERIC, ODOMETRY, OUT_OF_RANGE,
                                         PAPER, SINGULAR, SOURCE_CLOCK, SOURCE_COMMAND, SOURCE_ENCODERS,
                                         SOURCE_GYRO, SOURCE_IMU_ORIENTATION, SOURCE_ODOMETRY, SOURCE_VO, STAMP, VO,
@@ -38,44 +38,45 @@ from diffbot.kinematics import wheels_from_body
 
 
 @njit
-def feed(settings, state, readings, start, out):
-    """Step readings[start:] in order, writing their estimates into out (at least as many rows
-    as readings); returns (estimates written, where it stopped: the index of a mount, or the
-    number of readings)."""
+def feed(settings, state, readings, index, start, out):
+    """Step readings[index[start:]] in that order, writing their estimates into out (at least as
+    many rows as readings); returns (estimates written, where it stopped: the place in index of
+    a mount, or index.size)."""
     s, st = settings[0], state[0]
     n_out = 0
-    for i in range(start, readings.size):
-        if readings[i].kind == MOUNT:
+    for i in range(start, index.size):
+        r = readings[index[i]]
+        if r.kind == MOUNT:
             return n_out, i
-        n_out = step(s, st, readings[i], out, n_out)
-    return n_out, readings.size
+        n_out = step(s, st, r, out, n_out)
+    return n_out, index.size
 
 
 @njit
-def feed_ordered(settings, state, order, held, readings, start, out, scratch):
+def feed_ordered(settings, state, order, waiting, readings, index, start, out, scratch):
     """As ``feed``, the readings put in stamp order first (ordering.push, release); the readings
-    the order still holds stay in ``held``. scratch: a READING array of one."""
+    the order still holds stay in ``waiting``. scratch: a READING array of one."""
     s, st, o = settings[0], state[0], order[0]
     n_out = 0
-    for i in range(start, readings.size):
-        r = readings[i]
+    for i in range(start, index.size):
+        r = readings[index[i]]
         if r.kind == MOUNT:
             return n_out, i
         if ordering.full(o):                           # the oldest goes early, to make room
-            ordering.release_any(o, held, scratch)
+            ordering.release_any(o, waiting, scratch)
             n_out = step(s, st, scratch[0], out, n_out)
-        ordering.push(o, held, r)
-        while ordering.release(o, held, scratch):
+        ordering.push(o, waiting, r)
+        while ordering.release(o, waiting, scratch):
             n_out = step(s, st, scratch[0], out, n_out)
-    return n_out, readings.size
+    return n_out, index.size
 
 
 @njit
-def flush(settings, state, order, held, out, scratch):
+def flush(settings, state, order, waiting, out, scratch):
     """Step every reading the order holds, oldest first (the end of a bag, a shutdown)."""
     s, st, o = settings[0], state[0], order[0]
     n_out = 0
-    while ordering.release_any(o, held, scratch):
+    while ordering.release_any(o, waiting, scratch):
         n_out = step(s, st, scratch[0], out, n_out)
     return n_out
 
@@ -105,12 +106,12 @@ def step(s, st, r, out, n_out):
     return n_out
 
 
-# ----------------------------------------------------------------------------------- the door
+# ----------------------------------------------------------------------------- the input checks
 @njit
 def admit(s, st, r):
     """Reject an unstamped reading, non-finite values and what no small ground robot does
-    (counted by the reading's door); start the estimate over when the clock went back."""
-    source = DOOR_SOURCE[r.kind]
+    (counted under the reading's kind); start the estimate over when the clock went back."""
+    source = INPUT_SOURCE[r.kind]
     stamp = r.stamp
     if not (math.isfinite(stamp) and stamp > 0.0):
         st.rejected[source, STAMP] += 1
