@@ -57,6 +57,18 @@ def speeds(truth, t0, t1):
     return truth[(truth[:, 0] >= t0) & (truth[:, 0] <= t1), 1]
 
 
+def simulated_seconds(truth, t0, t1):
+    """Simulated seconds between stamps t0 < t1: the wall seconds less the stamps' skips ahead.
+
+    When the loaded machine leaves the simulator more than its MAX_LAG behind, its stamps skip
+    ahead to the present (plant_sim_node): a gap in the truth stream much longer than its period.
+    """
+    t = truth[(truth[:, 0] >= t0) & (truth[:, 0] <= t1), 0]
+    gaps = np.diff(t)
+    period = np.median(gaps)
+    return (t1 - t0) - np.sum(gaps[gaps > period + 0.1] - period)
+
+
 def statuses(diagnostics, name, t0=-np.inf, t1=np.inf):
     return [d for d in diagnostics if d[1] == name and t0 <= d[0] <= t1]
 
@@ -187,8 +199,12 @@ def test_a_stalled_wheel_cuts_the_motors_and_reports_an_error(graph, tmp_path):
     t_end = time.time()
     g.close()
     truth, diagnostics = read_bag(g.bag)
+    # the stall's onset as the ground truth shows it: the blocked left wheel halves the speed
+    # (stamps can skip ahead under load, so the onset is not clock_zero + stall_at)
+    moving = truth[truth[:, 0] >= truth[0, 0] + SETTLE]
+    t_stall = moving[moving[:, 1] < 0.75 * SPEED, 0][0]
     clock_zero = truth[0, 0] - 0.01               # the first truth: the first 10 ms step
-    t_stall = clock_zero + stall_at
+    assert simulated_seconds(truth, clock_zero, t_stall) == pytest.approx(stall_at, abs=0.03)
 
     wheels = statuses(diagnostics, 'diffbot wheels')
     errors = [d for d in wheels if d[2] == ERROR]
@@ -198,7 +214,7 @@ def test_a_stalled_wheel_cuts_the_motors_and_reports_an_error(graph, tmp_path):
     # it by at most rate_limit x dt, from at least 0 (so within min_command / rate_limit s);
     # the detection comes at an encoder reading (10 ms) and is published at the next loop.
     rise = stall.min_command / WheelLoopConfig().rate_limit
-    assert stall.time - 0.03 <= t_error - t_stall <= stall.time + rise + 0.03
+    assert stall.time - 0.03 <= simulated_seconds(truth, t_stall, t_error) <= stall.time + rise + 0.03
     assert 'left wheel stalled' in message and 'cut' in message
     cut = [d for d in wheels if t_error + 0.02 <= d[0] <= t_error + stall.cooldown - 0.1]
     assert cut and all(float(d[4]['command_left']) == float(d[4]['command_right']) == 0.0 for d in cut)
