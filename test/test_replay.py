@@ -73,6 +73,13 @@ def test_missing_bag_is_one_line_exit_2(tmp_path):
     assert 'Traceback' not in r.stderr
 
 
+def test_a_directory_given_as_bag_is_one_line_exit_2(tmp_path):
+    r = run_cli(tmp_path, '--out', tmp_path / 'out')
+    assert r.returncode == 2
+    assert r.stderr.strip().count('\n') == 0 and 'not a file' in r.stderr
+    assert not (tmp_path / 'out').exists()
+
+
 def test_truncated_bag_writes_what_could_be_read_and_exits_2(tour_bag, tmp_path):
     data = tour_bag.read_bytes()
     cut = tmp_path / 'cut.bag'

@@ -101,6 +101,8 @@ class _Read:
         try:
             if not self.path.exists():
                 raise BagError(f'{self.path}: no such file')
+            if not self.path.is_file():
+                raise BagError(f'{self.path}: not a file (a bag is one .bag file)')
             try:
                 reader = ArrayIndexReader(self.path)
                 reader.open()
