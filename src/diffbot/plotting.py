@@ -1,10 +1,13 @@
 """Plots of paths (matplotlib, written to PNG without a display).
 
 The figures are drawn on matplotlib's Agg canvas directly, without pyplot (which would import
-every backend and a state machine the command line does not need).
+every backend and a state machine the command line does not need). ``PathPlotter`` draws one
+figure in a child process that imports matplotlib as soon as it starts, so that the import and
+the drawing (together about half a second) run on another core while the caller works.
 """
 from __future__ import annotations
 
+import multiprocessing
 from pathlib import Path
 from typing import Mapping, Optional
 
@@ -42,6 +45,67 @@ def plot_paths(path: Path, paths: Mapping[str, np.ndarray], truth: Optional[np.n
         ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
+
+
+class PathPlotter:
+    """``plot_paths`` in a child process started now; ``plot_paths`` hands it the figure's data and
+    returns at once, ``wait`` returns when the PNG is written (None) or why it is not (one line).
+
+    The child is forked: start it before any thread is (numba starts none until a parallel call).
+    Use it as a context manager: leaving the block unasked ends the child without a figure.
+    """
+
+    def __init__(self) -> None:
+        context = multiprocessing.get_context('fork')
+        self._conn, child = context.Pipe()
+        self._process = context.Process(target=_plot_when_asked, args=(child,), daemon=True)
+        self._process.start()
+        child.close()
+        self._asked = False
+
+    def plot_paths(self, path: Path, paths: Mapping[str, np.ndarray], truth: Optional[np.ndarray] = None,
+                   title: str = '', reference: Optional[np.ndarray] = None) -> None:
+        """As the module's ``plot_paths``, drawn in the child."""
+        self._conn.send((path, dict(paths), truth, title, reference))
+        self._asked = True
+
+    def wait(self) -> Optional[str]:
+        """None once the asked-for figure is written; otherwise what went wrong, as one line."""
+        try:
+            error = self._conn.recv() if self._asked else None
+        except EOFError:
+            error = f'the plotting process ended with exit code {self._process.exitcode}'
+        self.close()
+        return error
+
+    def close(self) -> None:
+        if not self._conn.closed:
+            if not self._asked:
+                self._conn.send(None)
+            self._conn.close()
+        self._process.join()
+
+    def __enter__(self) -> 'PathPlotter':
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _plot_when_asked(conn) -> None:
+    """The child of PathPlotter: matplotlib imported at once, one figure drawn when asked."""
+    try:
+        figure()
+        job = conn.recv()
+        if job is not None:
+            plot_paths(*job)
+            conn.send(None)
+    except (EOFError, KeyboardInterrupt):
+        pass
+    except Exception as exc:             # reported to the parent as one line, not a traceback here
+        conn.send(f'trajectory plot not written: {type(exc).__name__}: {exc}')
+    finally:
+        conn.close()
 
 
 def plot_run(path: Path, run) -> None:

@@ -34,6 +34,7 @@ from diffbot.estimation.ordering import recorder_interleave
 from diffbot.estimation.records import KINDS, MOUNT, SENSOR_KINDS
 from diffbot.kinematics import RobotGeometry
 from diffbot.metrics import estimation_metrics
+from diffbot.plotting import plot_paths
 
 ESTIMATES_HEADER = ['estimator', 't', 'x', 'y', 'theta', 'var_x', 'var_y', 'var_theta']
 OUTPUT_FILES = ('estimates.csv', 'metrics.json', 'trajectory.png')
@@ -149,17 +150,18 @@ def check_outputs(out: Path, force: bool) -> None:
         raise OutputExists(f'{out / existing[0]} exists; use --force to overwrite')
 
 
-def write_outputs(result: ReplayResult, out: Path) -> None:
+def write_outputs(result: ReplayResult, out: Path, draw=plot_paths) -> None:
+    """estimates.csv, metrics.json and trajectory.png in ``out``; ``draw`` draws the plot
+    (``plot_paths``'s signature: a ``PathPlotter``'s draws it beside the rest)."""
     out.mkdir(parents=True, exist_ok=True)
+    draw(out / 'trajectory.png', {n: _thinned(t.array()[:, 1:3]) for n, t in result.tracks.items()},
+         _thinned(result.truth[:, 1:3]) if len(result.truth) else None, title='Estimated paths')
     with open(out / 'estimates.csv', 'w', newline='') as f:
         f.write(','.join(ESTIMATES_HEADER) + '\r\n')
         for name, track in result.tracks.items():
             f.write(csv_rows(name, track.array()))
     with open(out / 'metrics.json', 'w') as f:
         json.dump(_finite(result.metrics), f, indent=2, sort_keys=True)
-    from diffbot.plotting import plot_paths
-    plot_paths(out / 'trajectory.png', {n: _thinned(t.array()[:, 1:3]) for n, t in result.tracks.items()},
-               _thinned(result.truth[:, 1:3]) if len(result.truth) else None, title='Estimated paths')
 
 
 def csv_rows(name: str, a: np.ndarray) -> str:

@@ -12,6 +12,7 @@ from diffbot.bag.contract import SENSORS
 from diffbot.estimation import ESTIMATORS, load_estimation_config, load_geometry
 from diffbot.estimation.config import MountConfig, SensorsConfig
 from diffbot.estimation.mount import ImuMount, parse_mount
+from diffbot.plotting import PathPlotter
 from diffbot.replay import OutputExists, check_outputs, run_replay, write_outputs
 
 
@@ -115,11 +116,15 @@ def run(args) -> int:
         check_outputs(out, args.force)
     except (cfg.ConfigError, ValueError, OutputExists) as exc:
         return _error(str(exc))
-    result = run_replay(args.bag, chosen_estimators(args), topics, geometry, config, mount, imu_frame=args.imu_frame,
-                        progress=not args.no_progress)
-    wrote_any = any(len(t.rows) for t in result.tracks.values())
-    if wrote_any or result.error is None:
-        write_outputs(result, out)
+    with PathPlotter() as plotter:            # matplotlib's import and the plot on the other core
+        result = run_replay(args.bag, chosen_estimators(args), topics, geometry, config, mount,
+                            imu_frame=args.imu_frame, progress=not args.no_progress)
+        wrote_any = any(len(t.rows) for t in result.tracks.values())
+        if wrote_any or result.error is None:
+            write_outputs(result, out, draw=plotter.plot_paths)
+            plot_error = plotter.wait()
+            if plot_error:
+                return _error(plot_error)
     if result.error:
         return _error(result.error + (f' (wrote what could be read to {out})' if wrote_any else ''))
     _print_report(result, out)
