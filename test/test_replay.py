@@ -1,5 +1,6 @@
 """Offline replay of bags the tests write with rosbags: outputs, accuracy bounds, every error case."""
 import csv
+import dataclasses
 import json
 import os
 import subprocess
@@ -78,6 +79,42 @@ def test_a_directory_given_as_bag_is_one_line_exit_2(tmp_path):
     assert r.returncode == 2
     assert r.stderr.strip().count('\n') == 0 and 'not a file' in r.stderr
     assert not (tmp_path / 'out').exists()
+
+
+def test_a_few_stamps_out_of_order_are_a_warning_and_strict_makes_them_exit_1(tmp_path):
+    """Three IMU messages stamped 0.5 s behind their neighbours, in the bag where they were
+    received: dropped by the ordering and counted; the replay's result is usable (exit 0) and
+    says so on stderr; --strict makes any loss exit code 1."""
+    d = drive(TOUR)
+    late = {300, 900, 1500}
+    imu = [dataclasses.replace(s, stamp=s.stamp - 0.5) if k in late else s
+           for k, s in enumerate(gyro_samples(d, noise=GYRO_NOISE))]
+    received = sorted([(w.stamp, 0, w) for w in wheel_angles(d)] +
+                      [(s.stamp + (0.5 if k in late else 0.0), 1, s) for k, s in enumerate(imu)],
+                      key=lambda e: e[:2])
+    path = tmp_path / 'late.bag'
+    with BagWriter(path) as bag:
+        for t, kind, item in received:
+            (bag.wheels if kind == 0 else bag.imu)(t + 0.002, item)
+    r = run_cli(path, '--out', tmp_path / 'out')
+    assert r.returncode == 0, r.stderr
+    warning = r.stderr.strip()
+    assert warning.count('\n') == 0 and warning.startswith('diffbot replay: warning:'), warning
+    assert '3 imu messages out of order' in warning and 'order/out_of_order' in warning
+    metrics = json.loads((tmp_path / 'out' / 'metrics.json').read_text())
+    assert metrics['ekf']['rejected'] == {'order/out_of_order': 3}
+    strict = run_cli(path, '--out', tmp_path / 'out', '--force', '--strict')
+    assert strict.returncode == 1 and strict.stderr == r.stderr
+    clean = run_cli(tour_bag_path(tmp_path), '--out', tmp_path / 'clean', '--strict')
+    assert clean.returncode == 0 and clean.stderr == '', clean.stderr
+
+
+def tour_bag_path(tmp_path):
+    """The tour without disturbances, nothing in it for an estimator to reject."""
+    path = tmp_path / 'clean.bag'
+    d = drive(TOUR)
+    write_bag(path, d, wheel_angles(d), gyro_samples(d, noise=GYRO_NOISE), commands(TOUR))
+    return path
 
 
 def test_truncated_bag_writes_what_could_be_read_and_exits_2(tour_bag, tmp_path):

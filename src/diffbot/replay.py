@@ -31,7 +31,7 @@ from diffbot.bag.contract import SENSORS
 from diffbot.estimation import EstimationConfig, Pipeline, load_estimation_config
 from diffbot.estimation.mount import ImuMount
 from diffbot.estimation.ordering import recorder_interleave
-from diffbot.estimation.records import KINDS, MOUNT, SENSOR_KINDS
+from diffbot.estimation.records import MOUNT, SENSOR_KINDS
 from diffbot.kinematics import RobotGeometry
 from diffbot.metrics import estimation_metrics
 from diffbot.plotting import plot_paths
@@ -74,6 +74,7 @@ class ReplayResult:
     truth: np.ndarray                 # (k, 4): t, x, y, theta
     metrics: dict
     error: Optional[str] = None       # the one-line error when the bag could not be read whole
+    warning: Optional[str] = None     # readings dropped or rejected, summed up in one line
 
 
 def run_replay(bag: str | Path, estimators: Sequence[str], topics: Topics = Topics(),
@@ -103,7 +104,8 @@ def run_replay(bag: str | Path, estimators: Sequence[str], topics: Topics = Topi
         metrics[name] = m
     if data.rejected:
         metrics['bag_rejected'] = dict(data.rejected)
-    return ReplayResult(tracks, data.truth, metrics, data.error or _reading_error(bag, data, topics))
+    return ReplayResult(tracks, data.truth, metrics, data.error or _reading_error(bag, data, topics),
+                        _dropped(data, metrics))
 
 
 def feeding_order(data: BagData, topics: Topics, use_bag_mount: bool) -> np.ndarray:
@@ -129,18 +131,27 @@ def _reading_error(bag, data: BagData, topics: Topics) -> Optional[str]:
     if not any(t in data.available for t in needed):
         return (f'{bag}: none of the needed topics ({", ".join(needed)}) is in the bag '
                 f'(it has: {", ".join(sorted(data.available)) or "nothing"})')
-    out_of_order = {}
-    for code, kind in enumerate(KINDS[:len(SENSOR_KINDS)]):
+    return None
+
+
+def _dropped(data: BagData, metrics: dict) -> Optional[str]:
+    """One line on what the estimators rejected (by reason, as counted in metrics.json), the
+    messages out of order by their stamps in the bag (per sensor), and the messages the reading
+    refused; None when nothing was lost."""
+    parts = []
+    for code, kind in enumerate(SENSOR_KINDS):
         s = data.readings['stamp'][data.readings['kind'] == code]
         late = int(np.count_nonzero(s[1:] < np.maximum.accumulate(s)[:-1])) if len(s) > 1 else 0
         if late:
-            out_of_order[kind] = late
-    if out_of_order:
-        kinds = ', '.join(f'{n} {k}' for k, n in sorted(out_of_order.items()))
-        return (f'{bag}: messages out of order by their stamps ({kinds}); '
-                f'the stamp ordering dropped them or the estimators rejected them '
-                f'(counted in metrics.json)')
-    return None
+            parts.append(f'{late} {kind} messages out of order by their stamps')
+    for name, m in metrics.items():
+        if m.get('rejected') and name != 'bag_rejected':
+            counts = ', '.join(f'{n} {reason}' for reason, n in sorted(m['rejected'].items()))
+            parts.append(f'{name} rejected {sum(m["rejected"].values())} ({counts})')
+    if data.rejected:
+        parts.append(f'{sum(data.rejected.values())} messages not read '
+                     f'({", ".join(f"{n} {r}" for r, n in sorted(data.rejected.items()))})')
+    return '; '.join(parts) + ' (counted in metrics.json)' if parts else None
 
 
 def check_outputs(out: Path, force: bool) -> None:

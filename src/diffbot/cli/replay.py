@@ -42,6 +42,8 @@ def add_parsers(sub) -> None:
     p.add_argument('--force', action='store_true', help='overwrite existing outputs')
     add_settings_arguments(p)
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    p.add_argument('--strict', action='store_true',
+                   help='exit code 1 when any reading was dropped or rejected (otherwise a warning)')
     p.set_defaults(func=run)
 
 
@@ -128,6 +130,9 @@ def run(args) -> int:
     if result.error:
         return _error(result.error + (f' (wrote what could be read to {out})' if wrote_any else ''))
     _print_report(result, out)
+    if result.warning:
+        print(f'diffbot replay: warning: {result.warning}', file=sys.stderr)
+        return 1 if args.strict else 0
     return 0
 
 
