@@ -3,5 +3,5 @@
 # robot, sensors and disturbances and drive the paper's trajectory.
 scenarios: [paper, straight, square, figure8, slip, gyro_bias, kidnap, imu_dropout]
 controllers: [lqr, lqr_paper, pid, pure_pursuit]
-estimators: [ekf, dead_reckoning, truth]
+estimators: [ekf, dead_reckoning, gyro_odometry, truth]
 seeds: 20

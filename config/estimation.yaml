@@ -34,6 +34,14 @@ dead_reckoning:
   max_twist_gap: 1.0                 # s
   track_width_multiplier: 1.0        # the paper's dead reckoning: the wheels' claim as it is
 
+gyro_odometry:                   # heading from the gyro less its at-rest bias, distance from the
+                                 # wheels (dead reckoning's geometry and variances)
+  bias_samples: 1000             # gyro readings at rest the bias is the mean of (4 s at 250 Hz)
+  max_gyro_gap: 0.1              # s; the gyro silent longer, the wheels' heading change fills in
+  heading_variance_rate: 1.0e-6  # rad^2 per s of the gyro's heading change
+  switch_threshold: 0.0          # rad/s; > 0: gyrodometry (Borenstein & Feng 1996), the gyro's
+                                 # heading only where it and the wheels' differ by more
+
 sensors:                         # which quantities each sensor contributes, fallback variances
   encoders:                      # offers v_right, v_left, v, omega (variances add to quantisation)
     fuse: [v_right, v_left]

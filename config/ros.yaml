@@ -8,6 +8,7 @@ topics:
   ground_truth_path: /ground_truth/path
   dead_reckoning: /robot_pose_estimated    # the paper's name for the dead-reckoning estimate
   ekf: /robot_pose_ekf                     # and for the EKF's
+  gyro_odometry: /robot_pose_gyro_odometry # gyro odometry's (estimators.launch gyro_odometry:=true)
   reference_path: /reference_path
   reference_pose: /robot_controller/reference_pose
   tracking_error: /robot_controller/tracking_error

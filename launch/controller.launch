@@ -6,6 +6,7 @@
                                      /robot_pose_estimated to /robot_pose_ekf, as in the paper)
                                      and which estimator broadcasts TF odom -> base_link
      ekf:=ekf|ekf_paper              the filter behind /robot_pose_ekf
+     gyro_odometry:=true             also gyro odometry (/robot_pose_gyro_odometry; recorded too)
      controller:=lqr|lqr_paper|pid|pure_pursuit
      trajectory:=paper|straight|square|figure8|FILE.yaml
      rviz:=true                      rviz on config/diffbot.rviz
@@ -23,6 +24,8 @@
 <launch>
   <arg name="estimator" default="ekf"/>
   <arg name="ekf" default="ekf"/>
+  <arg name="gyro_odometry" default="false"/>
+  <arg name="recorded_gyro_odometry" value="$(eval '/robot_pose_gyro_odometry' if gyro_odometry else '')"/>
   <arg name="controller" default="lqr"/>
   <arg name="trajectory" default="paper"/>
   <arg name="rviz" default="false"/>
@@ -45,6 +48,7 @@
   <include file="$(dirname)/estimators.launch">
     <arg name="tf" value="$(arg estimator)"/>
     <arg name="ekf" value="$(arg ekf)"/>
+    <arg name="gyro_odometry" value="$(arg gyro_odometry)"/>
   </include>
 
   <node name="trajectory" pkg="diffbot" type="trajectory" output="screen" respawn="true"/>
@@ -63,5 +67,5 @@
   <node if="$(arg rviz)" name="rviz" pkg="rviz" type="rviz" args="-d $(arg rviz_config)" output="screen"/>
 
   <node if="$(arg record)" name="record" pkg="rosbag" type="record"
-        args="-O $(arg bag) /joint_states /imu/data /cmd_vel /ground_truth/odom /robot_pose_ekf /robot_pose_estimated /robot_controller/tracking_error /robot_controller/status"/>
+        args="-O $(arg bag) /joint_states /imu/data /cmd_vel /ground_truth/odom /robot_pose_ekf /robot_pose_estimated /robot_controller/tracking_error /robot_controller/status $(arg recorded_gyro_odometry)"/>
 </launch>

@@ -5,11 +5,15 @@
 
      run:=both|ekf|dead_reckoning   which of the two to start
      tf:=ekf|dead_reckoning         which one broadcasts TF odom -> base_link
-     ekf:=ekf|ekf_paper             the filter behind /robot_pose_ekf -->
+     ekf:=ekf|ekf_paper             the filter behind /robot_pose_ekf
+     gyro_odometry:=true            also /robot_state_estimate/gyro_odometry (publishing
+                                    /robot_pose_gyro_odometry): the gyro's heading, the wheels'
+                                    distance, the reference the EKF is judged against -->
 <launch>
   <arg name="run" default="both"/>
   <arg name="tf" default="ekf"/>
   <arg name="ekf" default="ekf"/>
+  <arg name="gyro_odometry" default="false"/>
   <!-- Anything else stops roslaunch here with this sentence as its error. -->
   <arg unless="$(eval run in ('both', 'ekf', 'dead_reckoning'))" name="estimator_unknown"
        value="$(eval {}['estimator:=' + run + ' is not ekf, dead_reckoning or both'])"/>
@@ -24,6 +28,10 @@
           output="screen" required="true">
       <param name="estimator" value="$(arg ekf)"/>
       <param name="publish_tf" value="$(eval tf == 'ekf')"/>
+    </node>
+    <node if="$(arg gyro_odometry)" name="gyro_odometry" pkg="diffbot" type="estimator"
+          output="screen" required="true">
+      <param name="estimator" value="gyro_odometry"/>
     </node>
   </group>
 </launch>

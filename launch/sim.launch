@@ -5,6 +5,7 @@
 <launch>
   <arg name="estimator" default="ekf"/>
   <arg name="ekf" default="ekf"/>
+  <arg name="gyro_odometry" default="false"/>
   <arg name="controller" default="lqr"/>
   <arg name="trajectory" default="paper"/>
   <arg name="scenario" default="paper"/>
@@ -29,6 +30,7 @@
     <arg name="load_params" value="false"/>
     <arg name="estimator" value="$(arg estimator)"/>
     <arg name="ekf" value="$(arg ekf)"/>
+    <arg name="gyro_odometry" value="$(arg gyro_odometry)"/>
     <arg name="controller" value="$(arg controller)"/>
     <arg name="trajectory" value="$(arg trajectory)"/>
     <arg name="rviz" value="$(arg rviz)"/>

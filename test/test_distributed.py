@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from diffbot.compare import CompareConfig, run_suite
+from diffbot.compare import CompareConfig, failed_runs, run_suite
 from diffbot.distributed import (DaskCluster, EnvironmentMismatch, LocalPool, TaskFailure, _run_checked,
                                  environment_fingerprint)
 
@@ -120,7 +120,7 @@ def test_compare_on_the_cluster_equals_the_local_run_with_a_worker_killed_mid_ru
         remote = run_suite(SMALL_SUITE, progress=kill_one, runner=cluster)
     assert killed and killed[0][1] < killed[0][2], 'the worker was killed with runs left to do'
     assert sum(len(runs) for runs in remote.values()) == 16
-    assert all(run['reason'] != 'failed' for runs in remote.values() for run in runs)
+    assert not failed_runs(remote), failed_runs(remote)
     assert _same_results(remote, local)
 
 

@@ -43,7 +43,7 @@ def test_replay_writes_the_three_outputs_with_the_contract_header(tour_bag, tmp_
     with open(tmp_path / 'out' / 'estimates.csv') as f:
         rows = list(csv.reader(f))
     assert rows[0] == ESTIMATES_HEADER
-    assert {row[0] for row in rows[1:]} == {'ekf', 'dead_reckoning', 'ekf_paper'}
+    assert {row[0] for row in rows[1:]} == {'ekf', 'dead_reckoning', 'ekf_paper', 'gyro_odometry'}
     metrics = json.loads((tmp_path / 'out' / 'metrics.json').read_text())
     assert set(metrics['ekf']) >= {'position_rmse', 'heading_rmse', 'final_position_error'}
     assert (tmp_path / 'out' / 'trajectory.png').stat().st_size > 10_000
@@ -192,7 +192,7 @@ def test_empty_bag_is_one_line_exit_2(tmp_path):
     assert r.returncode == 2 and 'empty' in r.stderr and r.stderr.strip().count('\n') == 0
 
 
-def test_unsorted_stamps_are_reported_processed_and_exit_2(tmp_path):
+def test_unsorted_stamps_are_processed_counted_and_a_warning(tmp_path):
     from synthetic import Segment
     d = drive([Segment(1.0, 0.1, 0.1), Segment(1.0, 0.2, 0.2)])
     wheels = wheel_angles(d)
@@ -203,7 +203,8 @@ def test_unsorted_stamps_are_reported_processed_and_exit_2(tmp_path):
             stamp = reading.stamp - 0.5 if k % 10 == 5 else reading.stamp
             w.wheels(reading.stamp + 0.001, type(reading)(stamp, reading.left, reading.right))
     r = run_cli(bag, '--out', tmp_path / 'out', estimator='dead_reckoning')
-    assert r.returncode == 2 and 'out of order' in r.stderr and r.stderr.strip().count('\n') == 0
+    assert r.returncode == 0 and 'warning' in r.stderr and 'out of order' in r.stderr
+    assert r.stderr.strip().count('\n') == 0
     assert (tmp_path / 'out' / 'estimates.csv').exists()
     # Dropped by the stamp ordering, as a node drops them, and counted. The first comes while
     # the ordering still waits for the other sensors at the start, and goes in by its stamp.

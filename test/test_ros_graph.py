@@ -56,7 +56,7 @@ def run_sim(tmp, estimator='ekf', controller='lqr', **args):
 @pytest.fixture(scope='module')
 def ekf_lqr(tmp_path_factory):
     ros_environment()
-    return run_sim(tmp_path_factory.mktemp('ekf_lqr'))
+    return run_sim(tmp_path_factory.mktemp('ekf_lqr'), gyro_odometry=True)
 
 
 def test_lqr_on_the_ekf_completes_the_paper_trajectory(ekf_lqr):
@@ -75,6 +75,15 @@ def test_online_ekf_estimates_equal_the_offline_replay_of_the_bag(ekf_lqr, tmp_p
     bag, run, _ = ekf_lqr
     replayed = replay(bag, tmp_path / 'replay', 'ekf')
     assert_online_equals_replay(run.online['ekf'], replayed, node_summary(bag.parent / 'launch.log', 'ekf'))
+
+
+def test_online_gyro_odometry_equals_the_offline_replay_of_the_bag(ekf_lqr, tmp_path):
+    """sim.launch gyro_odometry:=true: a third estimator node, recorded, whose estimates the
+    replay of the bag reproduces as it does the EKF's."""
+    bag, run, _ = ekf_lqr
+    replayed = replay(bag, tmp_path / 'replay', 'gyro_odometry')
+    assert_online_equals_replay(run.online['gyro_odometry'], replayed,
+                                node_summary(bag.parent / 'launch.log', 'gyro_odometry'))
 
 
 def test_lqr_on_dead_reckoning_is_off_by_no_more_than_the_tyre_scrub_drift(tmp_path):

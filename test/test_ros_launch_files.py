@@ -47,6 +47,16 @@ def test_each_side_starts_the_papers_nodes():
     assert nodes('sim.launch', 'rviz:=true', 'record:=true') == PLANT_SIDE | CONTROLLER_SIDE | {'/rviz', '/record'}
 
 
+def test_gyro_odometry_is_a_third_estimator_node_recorded_beside_the_others():
+    gyro_odometry = '/robot_state_estimate/gyro_odometry'
+    assert nodes('sim.launch', 'gyro_odometry:=true') == PLANT_SIDE | CONTROLLER_SIDE | {gyro_odometry}
+    assert params('sim.launch', 'gyro_odometry:=true')[f'{gyro_odometry}/estimator'] == 'gyro_odometry'
+    proc = roslaunch('--args', '/record', 'diffbot', 'sim.launch', 'record:=true', 'gyro_odometry:=true')
+    assert proc.returncode == 0 and '/robot_pose_gyro_odometry' in proc.stdout, proc.stderr
+    proc = roslaunch('--args', '/record', 'diffbot', 'sim.launch', 'record:=true')
+    assert proc.returncode == 0 and '/robot_pose_gyro_odometry' not in proc.stdout, proc.stderr
+
+
 @pytest.mark.parametrize('estimator, remapped', [('ekf', True), ('dead_reckoning', False)])
 def test_estimator_argument_remaps_the_controller_and_moves_the_tf(estimator, remapped):
     proc = roslaunch('--args', '/robot_controller/lqr_DR', 'diffbot', 'sim.launch', f'estimator:={estimator}')

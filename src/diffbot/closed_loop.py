@@ -28,7 +28,7 @@ from diffbot.types import Estimate
 RUN_HEADER = ['t', 'true_x', 'true_y', 'true_theta', 'est_x', 'est_y', 'est_theta', 'ref_x', 'ref_y',
               'ref_theta', 'cross_track', 'v_cmd', 'omega_cmd', 'v_left', 'v_right']
 REFERENCE_HEADER = ['s', 'x', 'y', 'theta', 'kappa', 'v']
-ESTIMATOR_CHOICES = ('ekf', 'dead_reckoning', 'ekf_paper', 'truth')
+ESTIMATOR_CHOICES = ('ekf', 'dead_reckoning', 'ekf_paper', 'gyro_odometry', 'truth')
 # The sensors each estimator takes readings from; the simulator skips the others, which leaves
 # the run unchanged (diffbot.sim.simulator.Simulator) and saves their cost: 'truth' reads none.
 SENSORS_USED = {**pipeline_sensors, 'truth': ()}

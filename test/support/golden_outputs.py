@@ -27,7 +27,8 @@ HUSKY_ARGS = ('--joint-states-topic', '', '--odom-topic', '/husky_velocity_contr
               '--imu-orientation', '--imu-mount', '-1.570796327 0 1.570796327')
 #: (scenario, controller, estimator, seed) of the closed-loop runs recorded.
 CLOSED_LOOP = [('paper', 'lqr', 'ekf', 1), ('paper', 'lqr', 'dead_reckoning', 1), ('paper', 'lqr', 'ekf_paper', 1),
-               ('paper', 'pid', 'ekf', 2), ('slip', 'lqr', 'ekf', 1), ('gyro_bias', 'lqr', 'ekf', 1)]
+               ('paper', 'pid', 'ekf', 2), ('slip', 'lqr', 'ekf', 1), ('gyro_bias', 'lqr', 'ekf', 1),
+               ('paper', 'lqr', 'gyro_odometry', 1)]
 
 
 def unsorted_bag(path: Path) -> Path:

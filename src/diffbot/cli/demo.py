@@ -37,7 +37,8 @@ from diffbot.types import Pose2D
 
 TOPIC_TRUTH = '/ground_truth/odom'
 TOPIC_STATUS = '/robot_controller/status'
-ONLINE_TOPICS = {'ekf': '/robot_pose_ekf', 'dead_reckoning': '/robot_pose_estimated'}
+ONLINE_TOPICS = {'ekf': '/robot_pose_ekf', 'dead_reckoning': '/robot_pose_estimated',
+                 'gyro_odometry': '/robot_pose_gyro_odometry'}     # the last when launched with it
 OUTPUTS = ('run.bag', 'report.json', 'demo.png')
 
 
@@ -141,7 +142,7 @@ def add_parsers(sub) -> None:
                        description='Start roscore, sim.launch (simulated plant, estimators, '
                                    'trajectory, controller) and rosbag record; drive the trajectory '
                                    'to its end; report tracking and estimation from the bag.')
-    p.add_argument('--estimator', default='ekf', choices=sorted(ONLINE_TOPICS),
+    p.add_argument('--estimator', default='ekf', choices=['dead_reckoning', 'ekf'],
                    help='the estimate the controller drives on (default: ekf)')
     p.add_argument('--controller', default='lqr', choices=list(CONTROLLERS))
     p.add_argument('--trajectory', default='paper', help='config/trajectories NAME or a YAML path')

@@ -1,6 +1,7 @@
 """What config/estimation.yaml holds, as typed, frozen, checked dataclasses (units in each).
 
 One section per part: ``ekf`` (diffbot's filter), ``ekf_paper`` (the paper's), ``dead_reckoning``,
+``gyro_odometry``,
 ``sensors`` (which quantities of each sensor are fused, and their variances), ``imu_mount``.
 diffbot.estimation.settings turns them, with config/robot.yaml's geometry, into the record the
 compiled code reads.
@@ -104,6 +105,32 @@ class DeadReckoningConfig:
 
 
 @dataclass(frozen=True)
+class GyroOdometryConfig:
+    """Gyro odometry (section ``gyro_odometry``; diffbot.estimation.gyro_odometry). Its distance
+    and, where the gyro is silent, its heading change come from the wheels with dead reckoning's
+    geometry and variances.
+
+    bias_samples: the gyro's bias is the mean of its last this many readings taken at rest (the
+      wheels without a count for sensors.standstill_readings readings).
+    max_gyro_gap: s; the gyro silent for longer, the wheels' heading change fills in.
+    heading_variance_rate: rad^2 per s, the variance the gyro's heading change gains (its noise
+      and what is left of its bias and scale errors).
+    switch_threshold: rad/s; 0: the gyro's heading always; above: Borenstein and Feng's
+      gyrodometry, the gyro's heading change only where it and the wheels' differ by more than
+      this times the motion's duration.
+    """
+    bias_samples: int = 1000
+    max_gyro_gap: float = 0.1
+    heading_variance_rate: float = 1e-6
+    switch_threshold: float = 0.0
+
+    def __post_init__(self):
+        cfg.require_positive(self, 'bias_samples', 'max_gyro_gap', 'heading_variance_rate')
+        if self.switch_threshold < 0:
+            raise ValueError('gyro_odometry.switch_threshold must not be negative')
+
+
+@dataclass(frozen=True)
 class SensorSettings:
     """One sensor's fusion settings.
 
@@ -163,6 +190,7 @@ class EstimationConfig:
     ekf: EkfConfig = EkfConfig()
     ekf_paper: PaperEkfConfig = PaperEkfConfig()
     dead_reckoning: DeadReckoningConfig = DeadReckoningConfig()
+    gyro_odometry: GyroOdometryConfig = GyroOdometryConfig()
     sensors: SensorsConfig = SensorsConfig()
     imu_mount: MountConfig = MountConfig(roll=math.pi)
 

@@ -52,20 +52,31 @@ def wheel_motion(s, st, stamp, dt, d_left, d_right):
 
 
 @njit
-def twist(s, st, stamp, v, omega):
-    """Integrate another base's twist (v m/s, omega rad/s) from its previous message to this one
-    (stamped ``stamp``, s); False when there is nothing to integrate (the first message, or a gap
-    beyond s.max_twist_gap or a stamp that does not advance: counted)."""
+def twist_interval(s, st, stamp, v, omega):
+    """(dt s since the previous odometry message, its v m/s, its omega rad/s) when the motion
+    between the two is to be integrated; dt = 0 when it is not (the first message, or a gap
+    beyond s.max_twist_gap or a stamp that does not advance: counted). Keeps this message."""
     had, previous = st.has_twist, st.twist_stamp
     pv, pw = st.twist_v, st.twist_omega
     st.has_twist, st.twist_stamp, st.twist_v, st.twist_omega = True, stamp, v, omega
     if not had:
         if not st.has_t:
             st.has_t, st.t = True, stamp
-        return False
+        return 0.0, pv, pw
     dt = stamp - previous
     if not (0.0 < dt <= s.max_twist_gap):
         st.rejected[SOURCE_ODOMETRY, GAP if dt > 0 else STAMP] += 1
+        return 0.0, pv, pw
+    return dt, pv, pw
+
+
+@njit
+def twist(s, st, stamp, v, omega):
+    """Integrate another base's twist (v m/s, omega rad/s) from its previous message to this one
+    (stamped ``stamp``, s); False when there is nothing to integrate (the first message, or a gap
+    beyond s.max_twist_gap or a stamp that does not advance: counted)."""
+    dt, pv, pw = twist_interval(s, st, stamp, v, omega)
+    if dt == 0.0:
         return False
     Q = np.zeros((2, 2))
     Q[0, 0], Q[1, 1] = s.twist_variance[0] * dt, s.twist_variance[1] * dt

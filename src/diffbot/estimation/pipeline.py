@@ -27,7 +27,8 @@ from diffbot.types import BodyTwist, Estimate, ImuSample, Pose2D, WheelAngles
 
 #: The sensors each estimator takes readings from: dead reckoning integrates the encoders alone
 #: (it ignores every IMU reading), so a node or a simulation need not read the IMU for it.
-SENSORS_USED = {'ekf': ('encoders', 'imu'), 'ekf_paper': ('encoders', 'imu'), 'dead_reckoning': ('encoders',)}
+SENSORS_USED = {'ekf': ('encoders', 'imu'), 'ekf_paper': ('encoders', 'imu'), 'dead_reckoning': ('encoders',),
+                'gyro_odometry': ('encoders', 'imu')}
 
 
 @dataclass

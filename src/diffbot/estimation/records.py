@@ -72,8 +72,8 @@ INPUT_CHECK_KEYS = frozenset(['wheels/stamp', 'wheels/non_finite', 'imu/stamp', 
 
 
 #: Estimators, by their code (SETTINGS ``estimator``).
-ESTIMATORS = ('ekf', 'dead_reckoning', 'ekf_paper')
-EKF, DEAD_RECKONING, PAPER = range(len(ESTIMATORS))
+ESTIMATORS = ('ekf', 'dead_reckoning', 'ekf_paper', 'gyro_odometry')
+EKF, DEAD_RECKONING, PAPER, GYRO_ODOMETRY = range(len(ESTIMATORS))
 
 #: The most quantities one sensor offers (SETTINGS ``fused`` and ``fallback`` have this many columns).
 MAX_QUANTITIES = 4
@@ -82,7 +82,8 @@ MAX_QUANTITIES = 4
 #: config/estimation.yaml and config/robot.yaml). Units as there.
 SETTINGS = np.dtype([
     ('estimator', np.int64),             # ESTIMATORS
-    ('n', np.int64),                     # size of the state x: 6 or 5 (EKF), 3 (dead reckoning), 5 (paper)
+    ('n', np.int64),                     # size of the state x: 6 or 5 (EKF), 3 (dead reckoning, gyro
+                                         # odometry), 5 (paper)
     ('x0', np.float64, 6),               # initial state (first n used)
     ('P0', np.float64, (6, 6)),          # its covariance (first n x n used)
     # the input checks: what a reading must be to be let in
@@ -119,6 +120,11 @@ SETTINGS = np.dtype([
     ('left_variance_per_metre', np.float64),
     ('twist_variance', np.float64, 2),   # (m/s)^2 s, (rad/s)^2 s
     ('max_twist_gap', np.float64),       # s
+    # gyro odometry (diffbot.estimation.gyro_odometry)
+    ('bias_samples', np.int64),          # gyro readings at rest the bias is averaged over
+    ('max_gyro_gap', np.float64),        # s: the gyro silent this long, the encoders' heading fills in
+    ('heading_variance_rate', np.float64),   # rad^2 per s of the gyro's heading change
+    ('switch_threshold', np.float64),    # rad/s; > 0: gyrodometry's switching rule
     # the paper's filter (diffbot.estimation.paper)
     ('paper_period', np.float64),        # s
     ('paper_l', np.float64),             # m
@@ -154,7 +160,10 @@ STATE = np.dtype([
     ('has_twist', np.bool_), ('twist_stamp', np.float64), ('twist_v', np.float64), ('twist_omega', np.float64),
     # the paper's filter: the latest encoder speeds and gyro rate
     ('has_encoders', np.bool_), ('encoders', np.float64, 2),
-    ('has_gyro', np.bool_), ('gyro', np.float64),
+    ('has_gyro', np.bool_), ('gyro', np.float64),   # (also gyro odometry's: its latest gyro rate)
+    # gyro odometry: the bias at rest, the integrated heading (rad) and where the wheels took it up
+    ('rest_samples', np.int64), ('rest_bias', np.float64), ('gyro_stamp', np.float64),
+    ('gyro_heading', np.float64), ('wheel_heading', np.float64), ('gyro_synced', np.bool_),
     # visual odometry: its previous pose (its frame), and the estimate's pose then (odom)
     ('has_vo', np.bool_), ('vo_pose', np.float64, 3), ('vo_base', np.float64, 3),
 ])

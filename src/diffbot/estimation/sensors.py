@@ -91,13 +91,20 @@ def encoder_variances(s, v_right, v_left, dt):
 
 
 @njit
+def count_still(s, st, d_left, d_right):
+    """st.still <- the wheel motions in a row (this one, d_left, d_right m, included) without a
+    count on either wheel."""
+    half_count = 0.5 * s.metres_per_count
+    st.still = 0 if abs(d_left) > half_count or abs(d_right) > half_count else st.still + 1
+
+
+@njit
 def encoders(s, st, dt, d_left, d_right, n):
     """The encoders' measurement of one wheel motion (paper eq 11 observes the wheel speeds):
     d_left, d_right m over dt s. After s.standstill_readings motions without a count on either
     wheel, the zero-velocity update: both wheel speeds with s.standstill_variance. Counts the
     motions without a count in st.still."""
-    half_count = 0.5 * s.metres_per_count
-    st.still = 0 if abs(d_left) > half_count or abs(d_right) > half_count else st.still + 1
+    count_still(s, st, d_left, d_right)
     v_r, v_l = d_right / dt, d_left / dt
     v, omega = body_from_wheels(v_r, v_l, s.turn_track_width)
     if st.still >= s.standstill_readings:

@@ -14,8 +14,8 @@ import numpy as np
 from diffbot.estimation import paper
 from diffbot.estimation.config import EstimationConfig, SensorSettings
 from diffbot.estimation.mount import ImuMount
-from diffbot.estimation.records import (DEAD_RECKONING, EKF, ESTIMATORS, MAX_QUANTITIES, PAPER, SETTINGS, SOURCES,
-                                        STATE)
+from diffbot.estimation.records import (DEAD_RECKONING, EKF, ESTIMATORS, GYRO_ODOMETRY, MAX_QUANTITIES, PAPER,
+                                        SETTINGS, SOURCES, STATE)
 from diffbot.estimation.sensors import OFFERED
 from diffbot.kinematics import RobotGeometry, wheel_to_arc_matrix
 from diffbot.types import Pose2D
@@ -59,6 +59,9 @@ def settings(name: str, geometry: RobotGeometry, config: EstimationConfig,
     s['right_variance_per_metre'] = dr.right_variance_per_metre
     s['left_variance_per_metre'] = dr.left_variance_per_metre
     s['twist_variance'], s['max_twist_gap'] = dr.twist_variance, dr.max_twist_gap
+    go = config.gyro_odometry
+    s['bias_samples'], s['max_gyro_gap'] = go.bias_samples, go.max_gyro_gap
+    s['heading_variance_rate'], s['switch_threshold'] = go.heading_variance_rate, go.switch_threshold
     pc = config.ekf_paper
     s['paper_period'], s['paper_l'] = pc.period, pc.l or geometry.track_width
     s['paper_process_noise'], s['paper_encoder_variance'] = pc.process_noise, pc.encoder_variance
@@ -72,8 +75,8 @@ def settings(name: str, geometry: RobotGeometry, config: EstimationConfig,
         sigma = [ekf.initial_position_sigma, ekf.initial_position_sigma, ekf.initial_heading_sigma,
                  ekf.initial_speed_sigma, ekf.initial_speed_sigma, ekf.initial_bias_sigma][:n]
         s['P0'][:n, :n] = np.diag(np.square(sigma))
-    elif name == 'dead_reckoning':
-        s['estimator'], s['n'] = DEAD_RECKONING, 3
+    elif name in ('dead_reckoning', 'gyro_odometry'):
+        s['estimator'], s['n'] = DEAD_RECKONING if name == 'dead_reckoning' else GYRO_ODOMETRY, 3
         s['x0'][:3] = p.x, p.y, p.theta
     else:
         s['estimator'], s['n'] = PAPER, 5

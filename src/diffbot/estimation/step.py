@@ -11,7 +11,8 @@ For each reading (records.READING) ``step``:
    diffbot.estimation.mount);
 4. hands them to the estimator: diffbot's EKF predicts to the measurement's stamp and updates
    with a Mahalanobis gate (diffbot.estimation.model, kalman), dead reckoning integrates,
-   the paper's filter keeps them for its fixed-period step;
+   gyro odometry integrates the encoders' distance along the gyro's heading, the paper's filter
+   keeps them for its fixed-period step;
 5. writes the estimate the reading produced, if any, into ``out`` (records.ESTIMATE).
 A command sets the input. Every rejection is counted in the state's table by source and reason
 (records.SOURCES, REASONS).
@@ -26,9 +27,10 @@ import math
 
 import numpy as np
 
-from diffbot.estimation import dead_reckoning, kalman, model, ordering, paper, sensors
+from diffbot.estimation import dead_reckoning, gyro_odometry, kalman, model, ordering, paper, sensors
 from diffbot.estimation.mount import base_reading
-from diffbot.estimation.records import (COMMAND, DEAD_RECKONING, INPUT_SOURCE, EKF, GATE, IMU, JUMP_OR_STAMP,
+from diffbot.estimation.records import (COMMAND, DEAD_RECKONING, GYRO_ODOMETRY, INPUT_SOURCE, EKF, GATE, IMU,
+                                        JUMP_OR_STAMP,
                                         JUMPED_BACK, LATE, MOUNT, NON_FINITE, NUMERIC, ODOMETRY, OUT_OF_RANGE,
                                         PAPER, SINGULAR, SOURCE_CLOCK, SOURCE_COMMAND, SOURCE_ENCODERS,
                                         SOURCE_GYRO, SOURCE_IMU_ORIENTATION, SOURCE_ODOMETRY, SOURCE_VO, STAMP, VO,
@@ -180,6 +182,9 @@ def wheels(s, st, r):
     if s.estimator == DEAD_RECKONING:
         dead_reckoning.wheel_motion(s, st, stamp, dt, d_left, d_right)
         return True
+    if s.estimator == GYRO_ODOMETRY:
+        sensors.count_still(s, st, d_left, d_right)
+        return gyro_odometry.wheel_motion(s, st, stamp, dt, d_left, d_right)
     z, R, H, angular = sensors.encoders(s, st, dt, d_left, d_right, s.n)
     if z.size == 0:
         return False
@@ -196,6 +201,8 @@ def imu(s, st, r):
     if s.estimator == DEAD_RECKONING:
         return False
     rate, rate_var, yaw, yaw_var = base_reading(st.mount, r.rate, r.rate_cov, r.orientation, r.orientation_cov)
+    if s.estimator == GYRO_ODOMETRY:
+        return gyro_odometry.gyro(s, st, r.stamp, rate)
     made = False
     z, R, H, angular = sensors.measure(s, SOURCE_GYRO, (rate,), (rate_var,), s.n)
     if z.size:
@@ -212,6 +219,8 @@ def odometry(s, st, r):
     """Another base's wheel odometry: its twist (v, omega)."""
     if s.estimator == DEAD_RECKONING:
         return dead_reckoning.twist(s, st, r.stamp, r.v, r.omega)
+    if s.estimator == GYRO_ODOMETRY:
+        return gyro_odometry.twist(s, st, r.stamp, r.v, r.omega)
     z, R, H, angular = sensors.measure(s, SOURCE_ODOMETRY, (r.v, r.omega), (r.twist_var[0], r.twist_var[1]), s.n)
     if z.size == 0:
         return False
@@ -221,7 +230,7 @@ def odometry(s, st, r):
 @njit
 def visual_odometry(s, st, r):
     """Visual odometry: its pose change since its previous message (sensors.visual_odometry)."""
-    if s.estimator == DEAD_RECKONING:
+    if s.estimator == DEAD_RECKONING or s.estimator == GYRO_ODOMETRY:
         return False
     z, R, H, angular = sensors.visual_odometry(s, st, r.pose, r.pose_cov, s.n)
     if z.size == 0:
@@ -307,12 +316,14 @@ def reset(s, st):
     kalman.fill_matrix(st.twist_cov, 0.0)
     st.has_twist = False
     st.has_vo = False
+    if s.estimator == GYRO_ODOMETRY:
+        gyro_odometry.reset(st)
 
 
 @njit
 def write_estimate(s, st, out):
     """out (an ESTIMATE record) <- the estimator's present estimate."""
-    if s.estimator == DEAD_RECKONING:
+    if s.estimator == DEAD_RECKONING or s.estimator == GYRO_ODOMETRY:
         dead_reckoning.write_estimate(out, st)
     elif s.estimator == PAPER:
         paper.write_estimate(out, st, s.track_width)

@@ -102,7 +102,8 @@ class EstimatorNode:
         self.config = ros.estimator
         self.frames = ros.frames
         self.name = params.choice('estimator', 'ekf', ESTIMATORS)
-        default_topic = ros.topics.dead_reckoning if self.name == 'dead_reckoning' else ros.topics.ekf
+        default_topic = {'dead_reckoning': ros.topics.dead_reckoning,
+                         'gyro_odometry': ros.topics.gyro_odometry}.get(self.name, ros.topics.ekf)
         self.pose_topic = params.private('pose_topic', default_topic, str)
         self.publish_tf = params.private('publish_tf', False, bool)
         geometry = params.load(RobotGeometry, 'robot')

@@ -37,6 +37,7 @@ class Topics:
     ground_truth_path: str = '/ground_truth/path'
     dead_reckoning: str = '/robot_pose_estimated'
     ekf: str = '/robot_pose_ekf'
+    gyro_odometry: str = '/robot_pose_gyro_odometry'
     reference_path: str = '/reference_path'
     reference_pose: str = '/robot_controller/reference_pose'
     tracking_error: str = '/robot_controller/tracking_error'
