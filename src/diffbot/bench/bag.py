@@ -97,11 +97,13 @@ def write_bench_bag(path: str | Path, config: BenchBagConfig = BenchBagConfig(),
 
 
 def bench_bag(duration: float, folder: Path) -> Path:
-    """The generated bag of ``duration`` seconds, written once into ``folder`` and reused."""
+    """The generated bag of ``duration`` seconds, written once into ``folder`` and reused (a
+    half-written one that an interrupted run left is written again)."""
     config = BenchBagConfig(duration=duration)
     path = folder / f'bench_{duration:g}s_seed{config.seed}.bag'
     if not path.exists():
         tmp = path.with_suffix('.tmp')
+        tmp.unlink(missing_ok=True)
         write_bench_bag(tmp, config)
         tmp.rename(path)
     return path

@@ -15,6 +15,7 @@ from rosbags.typesys import Stores, get_typestore
 from diffbot.bag import read_bag
 from diffbot.bench.bag import bench_bag
 from diffbot.bench.figures import BenchSize, Figure, Ratio, cpu
+from diffbot.estimation import ESTIMATORS
 from diffbot.replay import run_replay
 
 #: x real time, rosbags' generic read + deserialise of the 30-minute bag as issue 9 measured it on
@@ -70,7 +71,7 @@ def bench_replay(size: BenchSize, folder: Path) -> tuple[list, list]:
     out = Path(tempfile.mkdtemp(prefix='diffbot_bench_replay_'))
     jobs = {'generic': lambda: read_generic(path), 'reader': lambda: read_bag(path),
             'ekf': lambda: _replayed(run_replay(path, ['ekf'])),
-            'all': lambda: _replayed(run_replay(path, ['ekf', 'dead_reckoning', 'ekf_paper']))}
+            'all': lambda: _replayed(run_replay(path, list(ESTIMATORS)))}
     messages = read_bag(path).message_count
     for _ in range(size.replay_runs):
         per_s = {}

@@ -66,8 +66,9 @@ class Pipeline:
         not at the first reading: a node that took a second over its first readings would see
         its sensor streams' threads fall out of step."""
         none, nowhere = records.readings(0), np.zeros(0, np.int64)
-        step.feed(self.settings, self.state.copy(), none, nowhere, 0, self._out)
-        if self.ordering is not None:
+        if self.ordering is None:
+            step.feed(self.settings, self.state.copy(), none, nowhere, 0, self._out)
+        else:
             scratch = Ordering(self.config.reorder_wait)
             step.feed_ordered(self.settings, self.state.copy(), scratch.order, scratch.waiting, none, nowhere, 0,
                               self._out, self._scratch)
