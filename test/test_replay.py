@@ -12,6 +12,7 @@ import pytest
 
 from diffbot.bag import BagWriter
 from diffbot.estimation import load_estimation_config
+from diffbot.estimation.mount import ImuMount
 from diffbot.replay import ESTIMATES_HEADER, RECORDER_LAG, run_replay
 from synthetic import TOUR, commands, drive, gyro_samples, wheel_angles, write_bag
 
@@ -115,6 +116,35 @@ def tour_bag_path(tmp_path):
     d = drive(TOUR)
     write_bag(path, d, wheel_angles(d), gyro_samples(d, noise=GYRO_NOISE), commands(TOUR))
     return path
+
+
+def base_link_imu_bag(path):
+    """The tour with a gyro mounted upright whose messages are in base_link, no /tf_static."""
+    d = drive(TOUR, scrub=1.08)
+    received = sorted([(w.stamp, 0, w) for w in wheel_angles(d, quantise=True)] +
+                      [(s.stamp, 1, s) for s in gyro_samples(d, noise=GYRO_NOISE, upside_down=False)],
+                      key=lambda e: e[:2])
+    with BagWriter(path) as bag:
+        for t, kind, item in received:
+            if kind == 0:
+                bag.wheels(t + 0.002, item)
+            else:
+                bag.imu(t + 0.002, item, frame='base_link')
+    return path, d
+
+
+def test_an_imu_in_base_link_needs_no_mount_and_the_replay_says_which_it_used(tmp_path):
+    path, d = base_link_imu_bag(tmp_path / 'base_link_imu.bag')
+    result = run_replay(path, ['ekf'])
+    assert result.imu_mount == "none: the IMU's messages are in base_link"
+    theta = result.tracks['ekf'].array()[-1, 3]
+    assert abs(theta - d.truth[-1, 2]) < 0.02
+    # the configured mount (upside down, the paper robot's) would turn the gyro against the wheels
+    flipped = run_replay(path, ['ekf'], mount=ImuMount(load_estimation_config().imu_mount))
+    assert abs(flipped.tracks['ekf'].array()[-1, 3] - d.truth[-1, 2]) > 0.1
+    assert flipped.imu_mount.endswith('as given')
+    r = run_cli(tour_bag_path(tmp_path), '--out', tmp_path / 'out')
+    assert 'IMU mount: yaw 0 pitch 0 roll 3.142 rad from config/estimation.yaml' in r.stdout, r.stdout
 
 
 def test_truncated_bag_writes_what_could_be_read_and_exits_2(tour_bag, tmp_path):

@@ -27,7 +27,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from diffbot.bag import BagData, Topics, read_bag
-from diffbot.bag.contract import SENSORS
+from diffbot.bag.contract import BASE_FRAME, SENSORS
 from diffbot.estimation import EstimationConfig, Pipeline, load_estimation_config
 from diffbot.estimation.mount import ImuMount
 from diffbot.estimation.ordering import recorder_interleave
@@ -75,6 +75,7 @@ class ReplayResult:
     metrics: dict
     error: Optional[str] = None       # the one-line error when the bag could not be read whole
     warning: Optional[str] = None     # readings dropped or rejected, summed up in one line
+    imu_mount: str = ''               # which IMU mount the estimators used, and where it came from
 
 
 def run_replay(bag: str | Path, estimators: Sequence[str], topics: Topics = Topics(),
@@ -83,14 +84,20 @@ def run_replay(bag: str | Path, estimators: Sequence[str], topics: Topics = Topi
                imu_frame: str = 'imu_link', progress: bool = False) -> ReplayResult:
     """Replay ``bag`` through each named estimator; reading errors end the replay, not the process.
 
-    mount: the IMU's mounting rotation; when None, /tf_static's base_link -> ``imu_frame``
-    transform is used if the bag has one (and mount_from_bag), otherwise the configured mount.
+    mount: the IMU's mounting rotation; when None: none if the IMU's messages are in base_link,
+    else /tf_static's base_link -> ``imu_frame`` transform if the bag has one (and
+    mount_from_bag), else the configured mount. ReplayResult.imu_mount says which.
     progress: a progress bar on stderr while a large bag is read.
     """
     config = load_estimation_config() if config is None else config
     pipelines = {name: Pipeline(name, geometry, config, mount=mount, ordered=True) for name in estimators}
     data = read_bag(bag, topics, imu_frame=imu_frame, progress=progress)
-    order = feeding_order(data, topics, use_bag_mount=mount is None and mount_from_bag)
+    in_base = mount is None and (data.imu_frame_id or '').lstrip('/') == BASE_FRAME
+    if in_base:
+        for pipeline in pipelines.values():
+            pipeline.mount = ImuMount()
+    use_bag_mount = mount is None and mount_from_bag and not in_base
+    order = feeding_order(data, topics, use_bag_mount=use_bag_mount)
     tracks, metrics = {}, {}
     for name, pipeline in pipelines.items():
         rows = np.concatenate([pipeline.feed(data.readings, order), pipeline.flush()])
@@ -105,7 +112,7 @@ def run_replay(bag: str | Path, estimators: Sequence[str], topics: Topics = Topi
     if data.rejected:
         metrics['bag_rejected'] = dict(data.rejected)
     return ReplayResult(tracks, data.truth, metrics, data.error or _reading_error(bag, data, topics),
-                        _dropped(data, metrics))
+                        _dropped(data, metrics), _mount_used(data, mount, in_base, use_bag_mount, config, imu_frame))
 
 
 def feeding_order(data: BagData, topics: Topics, use_bag_mount: bool) -> np.ndarray:
@@ -132,6 +139,27 @@ def _reading_error(bag, data: BagData, topics: Topics) -> Optional[str]:
         return (f'{bag}: none of the needed topics ({", ".join(needed)}) is in the bag '
                 f'(it has: {", ".join(sorted(data.available)) or "nothing"})')
     return None
+
+
+def _mount_used(data: BagData, mount: Optional[ImuMount], in_base: bool, use_bag_mount: bool,
+                config: EstimationConfig, imu_frame: str) -> str:
+    """Which IMU mount the estimators used and where it came from, as one line."""
+    if data.imu_frame_id is None:
+        return 'none needed (no IMU messages)'
+    if mount is not None:
+        return f'{_angles(mount)}, as given'
+    if in_base:
+        return f"none: the IMU's messages are in {BASE_FRAME}"
+    if use_bag_mount and np.any(data.readings['kind'] == MOUNT):
+        return f"from the bag's /tf_static {BASE_FRAME} -> {imu_frame}"
+    m = config.imu_mount
+    return (f'yaw {m.yaw:.4g} pitch {m.pitch:.4g} roll {m.roll:.4g} rad from config/estimation.yaml '
+            f"(the IMU's messages are in {data.imu_frame_id or 'no frame'}; no {BASE_FRAME} -> {imu_frame} in /tf_static)")
+
+
+def _angles(mount: ImuMount) -> str:
+    m = mount.config
+    return f'yaw {m.yaw:.4g} pitch {m.pitch:.4g} roll {m.roll:.4g} rad'
 
 
 def _dropped(data: BagData, metrics: dict) -> Optional[str]:

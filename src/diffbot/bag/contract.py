@@ -15,6 +15,9 @@ import dataclasses
 from dataclasses import dataclass
 from typing import NamedTuple, Optional
 
+#: The robot's base frame (REP-105): an IMU whose messages are in it needs no mount.
+BASE_FRAME = 'base_link'
+
 LEFT_WHEEL_JOINT = 'left_wheel_joint'
 RIGHT_WHEEL_JOINT = 'right_wheel_joint'
 

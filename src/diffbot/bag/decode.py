@@ -22,7 +22,7 @@ import struct
 
 import numpy as np
 
-from diffbot.bag.contract import (LEFT_WHEEL_JOINT, MESSAGE_TYPES, MSG_IMU, MSG_JOINT_STATE, MSG_ODOMETRY, MSG_TF,
+from diffbot.bag.contract import (BASE_FRAME, LEFT_WHEEL_JOINT, MESSAGE_TYPES, MSG_IMU, MSG_JOINT_STATE, MSG_ODOMETRY, MSG_TF,
                                   MSG_TWIST, RIGHT_WHEEL_JOINT)
 from diffbot.estimation.records import KINDS, MOUNT
 from diffbot.kinematics import yaw_from_quaternion
@@ -76,6 +76,12 @@ def _header(arr: np.ndarray, start: np.ndarray, end: np.ndarray):
     fits = body <= end
     fits &= _ascii(arr, start + 16, np.where(fits, frame_len, 0))
     return sec.astype(float) + nsec.astype(float) * 1e-9, body, fits
+
+
+def frame_id(arr: np.ndarray, start: int) -> str:
+    """The header's frame_id of the message whose bytes begin at ``start`` in arr."""
+    n = int(u32(arr, np.array([start + 12]))[0])
+    return arr[start + 16:start + 16 + n].tobytes().decode('ascii', 'replace')
 
 
 def _known(cov: np.ndarray) -> np.ndarray:
@@ -212,7 +218,7 @@ def decode_message(kind: str, msg, bag_time: float, out, imu_frame=None) -> list
     assert message_type == MSG_TF
     rows = []
     for tf in msg.transforms:                  # /tf_static: the IMU's mount
-        if tf.header.frame_id.lstrip('/') == 'base_link' and (imu_frame is None or
+        if tf.header.frame_id.lstrip('/') == BASE_FRAME and (imu_frame is None or
                                                                tf.child_frame_id.lstrip('/') == imu_frame):
             q = tf.transform.rotation
             r = out()

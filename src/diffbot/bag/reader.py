@@ -37,6 +37,7 @@ class BagData:
     of the ground truth. available: topic -> type of every topic in the bag. message_count: the
     wanted messages. rejected: 'topic/reason' -> messages that could not be decoded. error: the
     one-line BagError where the bag could not be read whole (the rest holds what was read).
+    imu_frame_id: the frame_id of the first IMU message (None without one).
     """
     readings: np.ndarray
     bag_time: np.ndarray
@@ -45,6 +46,7 @@ class BagData:
     message_count: int = 0
     rejected: dict = field(default_factory=dict)
     error: Optional[str] = None
+    imu_frame_id: Optional[str] = None
 
 
 #: Bags of at least this many wanted messages are read with a progress bar, when one is asked for.
@@ -95,6 +97,7 @@ class _Read:
         self.available: dict = {}
         self.rejected: dict = {}
         self.message_count = 0
+        self.imu_frame_id: Optional[str] = None
 
     def run(self) -> BagData:
         error = None
@@ -117,7 +120,7 @@ class _Read:
             error = str(exc)
         truth = np.concatenate([np.zeros((0, 4))] + self.truth)
         return BagData(self.readings[:self.n], self.bag_time[:self.n], truth, self.available, self.message_count,
-                       self.rejected, error)
+                       self.rejected, error, self.imu_frame_id)
 
     def _append(self, bag_time: np.ndarray, readings: np.ndarray) -> None:
         """Readings at the end of those read (room for the bag's messages is made once)."""
@@ -207,6 +210,8 @@ class _Read:
                     self.truth.append(table[fits])
                     decoded[sel[fits]] = True
                 continue
+            if kind == 'imu' and self.imu_frame_id is None and len(sel):
+                self.imu_frame_id = decode.frame_id(arr, int(start[sel[0]]))
             if kind != 'mount' and conn.msgtype in decode.BATCH and len(sel):
                 rows = out[sel]
                 fits = decode.decode_batch(kind, rows, arr, start[sel], length[sel], bag_time[sel])
@@ -242,6 +247,8 @@ class _Read:
             if kind == 'truth':
                 self.truth.append(np.array([decode.decode_truth(msg)]))
                 return
+            if kind == 'imu' and self.imu_frame_id is None:
+                self.imu_frame_id = msg.header.frame_id
             rows = decode.decode_message(kind, msg, bag_time, lambda: records.readings(1)[0], self.imu_frame)
         except ValueError as exc:
             self._reject(topic, str(exc))

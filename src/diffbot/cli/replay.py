@@ -137,6 +137,7 @@ def run(args) -> int:
 
 
 def _print_report(result, out: Path) -> None:
+    print(f'IMU mount: {result.imu_mount}')
     print(f'{"estimator":<16}{"estimates":>10}{"pos RMSE m":>12}{"hdg RMSE rad":>14}{"final err m":>13}  final pose')
     for name, m in result.metrics.items():
         if name == 'bag_rejected':
