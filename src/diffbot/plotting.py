@@ -51,7 +51,8 @@ class PathPlotter:
     """``plot_paths`` in a child process started now; ``plot_paths`` hands it the figure's data and
     returns at once, ``wait`` returns when the PNG is written (None) or why it is not (one line).
 
-    The child is forked: start it before any thread is (numba starts none until a parallel call).
+    The child is forked: start it before the process starts any thread (the compiled code starts
+    none until a parallel call).
     Use it as a context manager: leaving the block unasked ends the child without a figure.
     """
 
