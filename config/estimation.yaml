@@ -17,7 +17,10 @@ ekf:
   gate_sigma: 5.0                # Mahalanobis distance beyond which a measurement is rejected
   max_prediction_step: 0.05      # s
   reorder_tolerance: 0.05        # s; older measurements are rejected as late
-  clock_jump_back: 1.0           # s; a stamp this far back resets the filter
+  clock_jump_back: 1.0           # s; a stamp this far back resets the filter, once ROS time went
+                                 # back too or clock_jump_readings readings in a row say so
+  clock_jump_readings: 20        # readings in a row that show a jump back by themselves
+  future_tolerance: 3.0          # s a stamp may be ahead of its arrival; further: rejected ('future')
 
 ekf_paper:                       # the paper's filter as its authors ran it (docs/math.md)
   period: 0.1                    # s, fixed loop

@@ -149,3 +149,35 @@ def test_interleave_waits_for_a_silent_topic_at_most_the_recorder_lag():
 def test_interleave_passes_mounts_at_their_place():
     items = [(WHEELS, 1.0), (MOUNT, 1.005), (IMU, 1.001), (WHEELS, 1.01)]
     assert interleaved(items) == [0, 1, 2, 3]
+
+
+def backlog(arrival_known: bool):
+    """Encoders (100 Hz) and IMU (250 Hz) arriving as stamped until 1 s, then a 3 s pause of
+    the receiving process: afterwards the IMU's thread reads its whole backlog before the
+    encoders' thread reads theirs (all at 4 s). The order's release; what it dropped."""
+    order = Ordering(max_wait=0.1)
+    live = [(0.01 * k, WHEELS) for k in range(1, 101)] + [(0.004 * k + 0.0005, IMU) for k in range(1, 250)]
+    late = ([(0.004 * k + 0.0005, IMU) for k in range(250, 1000)]
+            + [(0.01 * k, WHEELS) for k in range(101, 401)])
+    out = []
+    for i, (stamp, kind) in enumerate(sorted(live) + late):
+        r = reading(kind, stamp)
+        r['arrival'] = (stamp if stamp < 1.0 else 4.0 + 1e-5 * i) if arrival_known else math.nan
+        assert order.push(r) is None
+        while (released := order.release()) is not None:
+            out.append(float(released[0]['left']))
+    return out + flush(order), order.dropped
+
+
+def test_the_backlog_of_a_paused_process_is_merged_in_stamp_order_not_dropped():
+    released, dropped = backlog(arrival_known=True)
+    assert dropped == 0
+    assert len(released) == 400 + 999
+    assert released == sorted(released)
+
+
+def test_without_arrival_times_the_backlog_read_one_stream_first_is_dropped():
+    """What the catch-up prevents: the encoders' backlog looks older than the IMU's already
+    released (this is the stamp order without arrival times, as before)."""
+    _, dropped = backlog(arrival_known=False)
+    assert dropped > 250

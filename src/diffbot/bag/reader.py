@@ -125,6 +125,7 @@ class _Read:
             self.readings = np.concatenate([self.readings[:self.n], np.empty(grown - self.n, records.READING)])
             self.bag_time = np.concatenate([self.bag_time[:self.n], np.empty(grown - self.n)])
         self.readings[self.n:end] = readings
+        self.readings['arrival'][self.n:end] = bag_time      # the recorder's receipt, its ROS time
         self.bag_time[self.n:end] = bag_time
         self.n = end
 

@@ -37,7 +37,16 @@ class EkfConfig:
     reorder_tolerance: s, a measurement at most this much older than the filter is fused without
       predicting backwards; an older one is rejected.
     clock_jump_back: s, a stamp this much before the newest means the clock jumped back (bag
-      loop, sim reset): the estimate starts over from its initial state at the new time.
+      loop, sim reset): the estimate starts over from its initial state at the new time, once
+      the readings' arrival (ROS time) went back by as much, or clock_jump_readings readings in
+      a row are that far behind; a reading that far behind without that is rejected as late.
+    clock_jump_readings: readings in a row (any sensor) that show a clock jump back by
+      themselves (a sensor's clock set back while ROS time goes on).
+    future_tolerance: s a reading's stamp may be ahead of its arrival (the node's ROS time on
+      receipt, a bag's record time); a reading further ahead is rejected and counted ('future'):
+      a forged stamp or a publisher whose clock is far off. Smaller offsets of the robot's clock
+      are the clock-offset check's (diagnostics.clock_offset: the controller holds the robot
+      from 0.25 s), so this is larger than the offsets that check reports.
     """
     use_gyro_bias: bool = True
     use_commands: bool = True
@@ -54,11 +63,13 @@ class EkfConfig:
     max_prediction_step: float = 0.05
     reorder_tolerance: float = 0.05
     clock_jump_back: float = 1.0
+    clock_jump_readings: int = 20
+    future_tolerance: float = 3.0
 
     def __post_init__(self):
         cfg.require_positive(self, 'track_width_multiplier', 'command_time_constant', 'max_prediction_step',
                              'initial_position_sigma', 'initial_heading_sigma', 'initial_speed_sigma',
-                             'initial_bias_sigma')
+                             'initial_bias_sigma', 'clock_jump_readings', 'future_tolerance')
         cfg.require_non_negative(self, 'wheel_speed_noise', 'wheel_slip_variance_per_metre', 'bias_random_walk',
                                  'gate_sigma', 'reorder_tolerance', 'clock_jump_back')
 

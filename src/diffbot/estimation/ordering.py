@@ -11,7 +11,17 @@ stream's watermark has reached the reading's stamp: nothing older can still come
 watermark trails the newest stamp of all by more than ``max_wait`` counts as silent (a dropout, a
 sensor that is not there) and is not waited for; a stream not heard from yet is waited for during
 the first ``max_wait`` after the first reading. Ties go in the order of the streams (records.KINDS),
-then of arrival. A command, stamped on arrival (nothing older can follow it), waits and is
+then of arrival.
+
+A pause of the node's own process (a loaded machine, a garbage-collection stall, a suspended
+terminal) leaves every stream's backlog in its socket; after it, the streams' threads read
+their backlogs side by side, one possibly well ahead of the others in stamps. So when a reading
+arrives more than ``max_wait`` after the last one of any stream (readings of known arrival: the
+node's ROS time on receipt, a bag's record time), the order catches up: a stream counts as live
+while it has been heard from within ``max_wait`` of arrival time (and every stream that had
+readings does, for ``max_wait`` after the gap), whatever its stamps, until every stream heard
+since the gap has caught up in stamps. The backlogs are then merged in stamp order, not
+dropped. A command, stamped on arrival (nothing older can follow it), waits and is
 released between the streams' readings by its stamp without being waited for. A reading older
 than one already released is dropped and counted.
 
@@ -45,6 +55,10 @@ ORDER = np.dtype([
     ('count', np.int64),                        # readings waiting now (rows 0 .. count - 1)
     ('dropped', np.int64),                      # readings dropped: older than one released
     ('first_dropped', np.float64),              # s, the oldest stamp dropped
+    ('heard', np.float64),                      # s, the newest arrival (ROS time of receipt)
+    ('heard_from', np.float64, _STREAMS),       # s, each stream's newest arrival
+    ('resumed', np.float64),                    # s, the arrival that ended the last gap of all
+    ('catching_up', np.bool_),                  # after a gap, until the streams caught up
     ('key_stamp', np.float64, CAPACITY),        # each waiting reading's place: stamp,
     ('key_rank', np.int64, CAPACITY),           # its stream's rank,
     ('key_arrival', np.int64, CAPACITY),        # and its arrival
@@ -65,6 +79,8 @@ class Ordering:
         o['released'] = -math.inf
         o['first'] = math.inf
         o['first_dropped'] = math.inf
+        o['heard'] = o['resumed'] = -math.inf
+        o['heard_from'] = -math.inf
         self.waiting = np.zeros(CAPACITY, READING)
 
     @property
@@ -106,8 +122,10 @@ def full(o):
 def push(o, waiting, r):
     """Take reading r (not a mount; the order not ``full``): hold it, or drop it (counted) when
     it is older than what was released already. A command waits at its arrival stamp and is not
-    waited for."""
+    waited for. Its arrival (if known) is heard: one more than max_wait after the last starts
+    a catch-up (the module docstring)."""
     stamp = r.stamp
+    _hear(o, r)
     if r.kind == COMMAND:
         _insert(o, waiting, r, max(stamp, o.released), _COMMAND_RANK)
         return
@@ -119,6 +137,27 @@ def push(o, waiting, r):
     if stamp > o.watermark[r.kind]:
         o.watermark[r.kind] = stamp
     o.first = min(o.first, stamp)
+
+
+@njit
+def _hear(o, r):
+    arrival = r.arrival
+    if not math.isfinite(arrival):
+        return
+    if arrival - o.heard > o.max_wait and o.heard > -math.inf:     # a gap in everything
+        o.resumed = arrival
+        o.catching_up = True
+    o.heard = max(o.heard, arrival)
+    if r.kind != COMMAND:
+        o.heard_from[r.kind] = max(o.heard_from[r.kind], arrival)
+
+
+@njit
+def _catching_up_with(o, k):
+    """Whether stream k, behind in stamps, is waited for while the order catches up."""
+    if o.heard - o.resumed <= o.max_wait:          # just after the gap: every stream that had readings
+        return True
+    return o.heard_from[k] >= o.resumed and o.heard - o.heard_from[k] <= o.max_wait
 
 
 @njit
@@ -134,9 +173,16 @@ def release(o, waiting, out):
         return False
     starting = newest - o.first <= o.max_wait
     ready_until = math.inf
-    for w in o.watermark:
+    behind = False                                  # a stream waited for only while catching up
+    for k in range(_STREAMS):
+        w = o.watermark[k]
         if w >= newest - o.max_wait or (starting and w == -math.inf):
             ready_until = min(ready_until, w)
+        elif o.catching_up and w > -math.inf and _catching_up_with(o, k):
+            ready_until = min(ready_until, w)
+            behind = True
+    if o.catching_up and not behind and o.heard - o.resumed > o.max_wait:
+        o.catching_up = False
     i = _oldest(o)
     if o.key_stamp[i] > ready_until:
         return False

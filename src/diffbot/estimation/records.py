@@ -39,6 +39,7 @@ READING = np.dtype([
     ('twist_var', np.float64, 2),        # odometry: variances of v and omega; NaN: unknown
     ('pose', np.float64, 3),             # odometry, vo: x, y (m), yaw (rad) in the sensor's own frame
     ('pose_cov', np.float64, (3, 3)),    # odometry, vo: covariance of the pose; NaN: unknown
+    ('arrival', np.float64),             # s, ROS time of receipt (a node's clock, a bag's record time); NaN: unknown
 ])
 
 ESTIMATE = np.dtype([
@@ -60,15 +61,16 @@ INPUT_SOURCE = (SOURCE_WHEELS, SOURCE_IMU, SOURCE_ODOMETRY, SOURCE_VO, SOURCE_CO
 
 #: Why it was rejected.
 REASONS = ('stamp', 'non_finite', 'out_of_range', 'jump_or_stamp', 'jumped_back', 'late', 'singular',
-           'gate', 'numeric', 'gap', 'unsupported', 'out_of_order')
+           'gate', 'numeric', 'gap', 'unsupported', 'out_of_order', 'future')
 (STAMP, NON_FINITE, OUT_OF_RANGE, JUMP_OR_STAMP, JUMPED_BACK, LATE, SINGULAR, GATE, NUMERIC, GAP,
- UNSUPPORTED, OUT_OF_ORDER) = range(len(REASONS))
+ UNSUPPORTED, OUT_OF_ORDER, FUTURE) = range(len(REASONS))
 
 #: The input checks' own reasons, as opposed to the estimator's.
 INPUT_CHECK_KEYS = frozenset(['wheels/stamp', 'wheels/non_finite', 'imu/stamp', 'imu/non_finite', 'imu/out_of_range',
                        'odometry/stamp', 'odometry/non_finite', 'odometry/out_of_range', 'vo/stamp',
                        'vo/non_finite', 'clock/jumped_back', 'wheels/jump_or_stamp', 'command/non_finite',
-                       'command/out_of_range'])
+                       'command/out_of_range', 'wheels/future', 'imu/future', 'odometry/future',
+                       'vo/future'])
 
 
 #: Estimators, by their code (SETTINGS ``estimator``).
@@ -88,7 +90,9 @@ SETTINGS = np.dtype([
     # the input checks: what a reading must be to be let in
     ('max_speed', np.float64),           # m/s, body or wheel
     ('max_rate', np.float64),            # rad/s, body yaw rate
-    ('clock_jump_back', np.float64),     # s: a stamp this far behind the newest means the clock went back
+    ('clock_jump_back', np.float64),     # s: a stamp this far behind the newest means the clock went back,
+    ('clock_jump_readings', np.int64),   # if ROS time (the arrivals) went back too, or this many readings in a row say so
+    ('future_tolerance', np.float64),    # s a stamp may be ahead of its arrival; a reading further ahead is rejected
     # the robot
     ('track_width', np.float64),         # m, geometric: commands to wheel speeds
     ('wheel_radius', np.float64),        # m
@@ -138,6 +142,8 @@ STATE = np.dtype([
     ('mount', np.float64, (3, 3)),       # the IMU's mounting rotation, base_link <- IMU frame
     # the input checks
     ('has_last', np.bool_), ('last_stamp', np.float64),   # s, the newest stamp let in
+    ('last_arrival', np.float64),        # s, the arrival of the reading let in last; NaN: unknown
+    ('behind', np.int64),                # readings in a row stamped clock_jump_back behind the newest
     ('accepted', np.int64, len(KINDS)),  # readings let in, by kind
     ('rejected', np.int64, (len(SOURCES), len(REASONS))),
     # the wheel-motion tracker

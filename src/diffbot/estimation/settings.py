@@ -39,6 +39,7 @@ def settings(name: str, geometry: RobotGeometry, config: EstimationConfig,
     p, ekf, sc = initial_pose, config.ekf, config.sensors
     s['max_speed'], s['max_rate'] = MAX_SPEED, MAX_RATE
     s['clock_jump_back'] = ekf.clock_jump_back
+    s['clock_jump_readings'], s['future_tolerance'] = ekf.clock_jump_readings, ekf.future_tolerance
     s['track_width'], s['wheel_radius'] = geometry.track_width, geometry.wheel_radius
     s['max_wheel_speed'], s['metres_per_count'] = geometry.max_wheel_speed, geometry.metres_per_count
     s['max_consecutive_rejections'] = MAX_CONSECUTIVE_REJECTIONS
@@ -108,4 +109,5 @@ def initial_state(settings_record: np.ndarray, mount: ImuMount) -> np.ndarray:
     st['x'], st['P'] = s['x0'], s['P0']
     st['command'] = 0.0 if s['estimator'] == PAPER else math.nan
     st['mount'] = mount.R
+    st['last_arrival'] = math.nan
     return out

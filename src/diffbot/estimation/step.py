@@ -1,9 +1,10 @@
 """One reading through an estimator: the only copy of the per-reading logic, compiled.
 
 For each reading (records.READING) ``step``:
-1. admits it (the input checks): a stamp that is set, finite values within what a small ground robot
-   can do; a stamp far behind the newest one means the clock went back, and the estimate starts
-   over;
+1. admits it (the input checks): a stamp that is set and not far ahead of the reading's arrival
+   (``from_future``), finite values within what a small ground robot can do; a stamp far behind
+   the newest one means the clock went back, and the estimate starts over, once that is shown:
+   the arrivals (ROS time) went back as well, or enough readings in a row say so (``admit``);
 2. turns wheel angles into a wheel motion (the tracker: a stamp that does not advance or a step
    no wheel can make is rejected; several in a row are a counter reset, and the tracker starts
    from the new reading);
@@ -28,7 +29,7 @@ import numpy as np
 
 from diffbot.estimation import dead_reckoning, kalman, model, ordering, paper, sensors
 from diffbot.estimation.mount import base_reading
-from diffbot.estimation.records import (COMMAND, DEAD_RECKONING, INPUT_SOURCE, EKF, GATE, IMU, JUMP_OR_STAMP,
+from diffbot.estimation.records import (COMMAND, DEAD_RECKONING, FUTURE, INPUT_SOURCE, EKF, GATE, IMU, JUMP_OR_STAMP,
                                         JUMPED_BACK, LATE, MOUNT, NON_FINITE, NUMERIC, ODOMETRY, OUT_OF_RANGE,
                                         PAPER, SINGULAR, SOURCE_CLOCK, SOURCE_COMMAND, SOURCE_ENCODERS,
                                         SOURCE_GYRO, SOURCE_IMU_ORIENTATION, SOURCE_ODOMETRY, SOURCE_VO, STAMP, VO,
@@ -48,7 +49,8 @@ def feed(settings, state, readings, index, start, out):
         r = readings[index[i]]
         if r.kind == MOUNT:
             return n_out, i
-        n_out = step(s, st, r, out, n_out)
+        if not from_future(s, st, r):
+            n_out = step(s, st, r, out, n_out)
     return n_out, index.size
 
 
@@ -62,6 +64,8 @@ def feed_ordered(settings, state, order, waiting, readings, index, start, out, s
         r = readings[index[i]]
         if r.kind == MOUNT:
             return n_out, i
+        if from_future(s, st, r):                      # before the order: its stamp would hold up the rest
+            continue
         if ordering.full(o):                           # the oldest goes early, to make room
             ordering.release_any(o, waiting, scratch)
             n_out = step(s, st, scratch[0], out, n_out)
@@ -108,9 +112,36 @@ def step(s, st, r, out, n_out):
 
 # ----------------------------------------------------------------------------- the input checks
 @njit
+def from_future(s, st, r):
+    """Whether sensor reading r is stamped more than s.future_tolerance (s) ahead of its arrival
+    (a publisher with a wrong clock or a forged stamp); such a reading is counted (reason
+    'future', under its kind) and must not be used: it would look newer than everything after
+    it. A reading of unknown arrival (NaN), a command and a mount are never from the future."""
+    if r.kind >= COMMAND or not r.stamp - r.arrival > s.future_tolerance:
+        return False
+    st.rejected[INPUT_SOURCE[r.kind], FUTURE] += 1
+    return True
+
+
+@njit
+def clock_went_back(s, st, r):
+    """Whether reading r, stamped s.clock_jump_back (s) or more behind the newest stamp let in,
+    shows that the clock went back: its arrival is that far behind the last arrival (ROS time
+    itself went back: a restarted simulation, a bag played in a loop), or it is the
+    s.clock_jump_readings-th such reading in a row (a sensor clock set back). A reading that
+    shows neither is late, not a new clock."""
+    st.behind += 1
+    if math.isfinite(r.arrival) and math.isfinite(st.last_arrival) \
+            and r.arrival < st.last_arrival - s.clock_jump_back:
+        return True
+    return st.behind >= s.clock_jump_readings
+
+
+@njit
 def admit(s, st, r):
     """Reject an unstamped reading, non-finite values and what no small ground robot does
-    (counted under the reading's kind); start the estimate over when the clock went back."""
+    (counted under the reading's kind); start the estimate over when the clock went back
+    (``clock_went_back``; a reading far behind without that evidence is rejected as late)."""
     source = INPUT_SOURCE[r.kind]
     stamp = r.stamp
     if not (math.isfinite(stamp) and stamp > 0.0):
@@ -131,11 +162,17 @@ def admit(s, st, r):
         st.rejected[source, OUT_OF_RANGE] += 1
         return False
     if st.has_last and stamp < st.last_stamp - s.clock_jump_back:
+        if not clock_went_back(s, st, r):
+            st.rejected[source, LATE] += 1
+            return False
         st.rejected[SOURCE_CLOCK, JUMPED_BACK] += 1
         reset(s, st)
         st.has_t = False
         st.has_reference, st.consecutive = False, 0
         st.has_last = False
+    st.behind = 0
+    if math.isfinite(r.arrival):
+        st.last_arrival = r.arrival
     st.last_stamp = stamp if not st.has_last else max(st.last_stamp, stamp)
     st.has_last = True
     st.accepted[r.kind] += 1
