@@ -9,12 +9,14 @@ joint_states:          # the encoders, 100 Hz on the paper's robot
   stale_after: 0.1     # s since the last reading: late (WARN)
   silent_after: 0.5    # s: silent (ERROR)
   frozen_after: 0.5    # s of identical readings while a motion is commanded: frozen
+  max_rate: 200.0      # Hz above which the stream is a flood (WARN): twice the encoders' rate
 imu:                   # 250 Hz on the paper's robot
   min_rate: 50.0
   stale_after: 0.1
   silent_after: 0.5
   frozen_after: 0.25   # s of identical readings: a stuck driver or bus (real readings always differ)
   clip_level: 8.7      # rad/s, just below the range (an MPU6050 at 500 deg/s); BNO055: 34.9
+  max_rate: 500.0      # Hz above which the stream is a flood (WARN): twice the IMU's rate
 odometry:
   min_rate: 5.0
 pose:                  # the controller's estimate

@@ -43,7 +43,7 @@ plant:
 estimator:
   publish_rate: 50.0           # Hz of message time; 0 publishes every estimate
   planar_variance: 1.0e-9      # m^2, rad^2: z, roll, pitch of a robot on the floor
-  queue_size: 200
+  queue_size: 1000             # of the sensor subscribers: the backlog of a pause of the node (4 s of the IMU)
 
 controller:
   pose_timeout: 0.5            # s; an older estimate is not acted on (zero command, status 'holding')

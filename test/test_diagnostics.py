@@ -125,6 +125,43 @@ def test_rejections_above_the_allowed_share_warn_and_name_the_reason():
     assert h.value('rejected/non_finite') == '13'
 
 
+def test_a_stream_far_above_its_rate_is_a_flood_once_a_whole_window_was_seen():
+    m = SensorMonitor('/imu/data', dataclasses.replace(CONFIG, max_rate=200.0))
+    feed(m, 0.0, 2.0)
+    assert m.health(2.0).level == Level.OK
+    feed(m, 2.0, 2.5, rate=2000.0)                       # 1000 more in half a second
+    h = m.health(2.5)
+    assert h.level == Level.WARN and 'flood' in h.message and '200 Hz expected' in h.message
+    back = SensorMonitor('/imu/data', dataclasses.replace(CONFIG, max_rate=200.0))
+    feed(back, 0.0, 0.5, rate=2000.0)                    # a backlog read at once, not a whole window
+    assert 'flood' not in back.health(0.5).message
+
+
+def test_two_publishers_at_once_are_a_warning_naming_both_until_one_is_gone():
+    m = SensorMonitor('/imu/data', CONFIG)
+    for k in range(100):
+        m.reading(0.01 * k, 0.01 * k, publisher='/plant')
+    assert m.health(1.0).level == Level.OK and m.health(1.0).value('publishers') == '/plant'
+    m.reading(1.0, 1.0, publisher='/rogue')
+    for k in range(101, 300):
+        m.reading(0.01 * k, 0.01 * k, publisher='/plant')
+    h = m.health(2.0)
+    assert h.level == Level.WARN and '2 publishers at once: /plant, /rogue' in h.message
+    assert m.health(3.0).level == Level.OK              # the rogue silent for a window
+
+
+def test_readings_rejected_as_from_the_future_name_the_publisher_that_led():
+    m = SensorMonitor('/imu/data', CONFIG)
+    for k in range(100):
+        m.reading(0.01 * k, 0.01 * k - 0.002, publisher='/plant')
+        if k % 10 == 0:
+            m.reading(0.01 * k, 0.01 * k + 10.0, publisher='/rogue')
+            m.rejected('imu/future', 0.01 * k)
+    h = m.health(1.0)
+    assert h.level == Level.WARN and 'imu/future 10' in h.message
+    assert '/rogue sent readings 10.0 s ahead' in h.message
+
+
 def test_a_clock_that_goes_back_starts_the_windows_afresh():
     m = SensorMonitor('/imu/data', CONFIG)
     feed(m, 100.0, 101.0)

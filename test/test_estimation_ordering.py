@@ -151,18 +151,23 @@ def test_interleave_passes_mounts_at_their_place():
     assert interleaved(items) == [0, 1, 2, 3]
 
 
-def backlog(arrival_known: bool):
+def backlog(arrival_known: bool, clock_lags: bool = False, told: bool = False):
     """Encoders (100 Hz) and IMU (250 Hz) arriving as stamped until 1 s, then a 3 s pause of
     the receiving process: afterwards the IMU's thread reads its whole backlog before the
-    encoders' thread reads theirs (all at 4 s). The order's release; what it dropped."""
+    encoders' thread reads theirs (all at 4 s; with ``clock_lags``, a simulated clock not yet
+    caught up: still 1 s). ``told``: the receiver says it was paused first (catch_up). The
+    order's release; what it dropped."""
     order = Ordering(max_wait=0.1)
     live = [(0.01 * k, WHEELS) for k in range(1, 101)] + [(0.004 * k + 0.0005, IMU) for k in range(1, 250)]
     late = ([(0.004 * k + 0.0005, IMU) for k in range(250, 1000)]
             + [(0.01 * k, WHEELS) for k in range(101, 401)])
     out = []
+    resumed = 1.0 if clock_lags else 4.0
     for i, (stamp, kind) in enumerate(sorted(live) + late):
+        if told and i == len(live):
+            order.catch_up()
         r = reading(kind, stamp)
-        r['arrival'] = (stamp if stamp < 1.0 else 4.0 + 1e-5 * i) if arrival_known else math.nan
+        r['arrival'] = (stamp if stamp < 1.0 else resumed + 1e-5 * i) if arrival_known else math.nan
         assert order.push(r) is None
         while (released := order.release()) is not None:
             out.append(float(released[0]['left']))
@@ -181,3 +186,9 @@ def test_without_arrival_times_the_backlog_read_one_stream_first_is_dropped():
     released (this is the stamp order without arrival times, as before)."""
     _, dropped = backlog(arrival_known=False)
     assert dropped > 250
+
+
+def test_a_receiver_that_knows_it_was_paused_merges_the_backlog_even_before_its_clock_shows_it():
+    assert backlog(arrival_known=True, clock_lags=True)[1] > 250       # the arrivals show no gap
+    released, dropped = backlog(arrival_known=True, clock_lags=True, told=True)
+    assert dropped == 0 and released == sorted(released)

@@ -8,8 +8,11 @@ nodes, so simulated time under use_sim_time).
 - ``SensorMonitor``: one input stream (a sensor topic, the commands, the pose estimate). Fed
   with every reading as it is received, it knows the stream's rate over a window, the age of
   its newest reading, the delay from a reading's stamp to its arrival, the readings rejected
-  (by reason), whether the sensor is frozen (the same values repeated while they should change)
-  and how many readings reached the sensor's range (clipped, saturated).
+  (by reason), whether the sensor is frozen (the same values repeated while they should change),
+  how many readings reached the sensor's range (clipped, saturated), a stream far above its
+  rate (a flood), and which publishers send it (two at once: a rogue node, or a driver started
+  twice; the one whose stamps lead its arrival most is named where readings from the future
+  are rejected).
 - ``ClockMonitor``: the ROS clock itself, which under use_sim_time comes from the simulated
   plant's /clock and stops with it.
 - ``estimator_health``: what the sensors' health means for an estimator (degraded when one of
@@ -61,6 +64,8 @@ def worst(levels: Iterable[Level]) -> Level:
 #: Why ``SensorMonitor.reading`` says a reading should not be used.
 FROZEN = 'frozen'
 SATURATED = 'saturated'
+#: The rejection reason of readings stamped ahead of their arrival (the estimation's 'future').
+FUTURE = 'future'
 
 FROZEN_HINT = ('(a real sensor\'s noise differs from one reading to the next): the sensor or its '
                'driver is stuck and its readings are not used until they change; restart its '
@@ -88,6 +93,8 @@ class SensorHealthConfig:
     clip_level: the magnitude a reading's ranged values reach when the sensor's range clips them
       (just below the full scale, in the values' unit); inf: no range.
     max_rejected_fraction: share of the window's readings that may be rejected before WARN.
+    max_rate: Hz; more readings per second over a full window is WARN (a flood: a node
+      publishing far more than the sensor does, or a second publisher); inf: no maximum.
     """
     min_rate: float = 0.0
     window: float = 2.0
@@ -96,10 +103,13 @@ class SensorHealthConfig:
     frozen_after: float = math.inf
     clip_level: float = math.inf
     max_rejected_fraction: float = 0.05
+    max_rate: float = math.inf
 
     def __post_init__(self):
         _check_non_negative(self, 'min_rate', 'stale_after', 'silent_after', 'frozen_after',
-                            'clip_level', 'max_rejected_fraction')
+                            'clip_level', 'max_rejected_fraction', 'max_rate')
+        if self.max_rate < self.min_rate:
+            raise ValueError(f'max_rate must not be below min_rate, got {self.max_rate!r} < {self.min_rate!r}')
         if not (self.window > 0.0 and math.isfinite(self.window)):
             raise ValueError(f'window must be a positive number of seconds, got {self.window!r}')
         if self.silent_after < self.stale_after:
@@ -152,8 +162,8 @@ class DiagnosticsConfig:
     clock_offset: the robot's clock against this computer's (ClockOffsetConfig).
 
     Defaults for the paper's robot: encoders at 100 Hz and the IMU at 250 Hz (the simulator's
-    rates; the warnings start at a fifth of them, a silence of 50 and 125 readings is an
-    error); an MPU6050 at +-500 deg/s clips at
+    rates; the warnings start at a fifth of them and above twice them, a silence of 50 and
+    125 readings is an error); an MPU6050 at +-500 deg/s clips at
     8.73 rad/s; a real IMU's readings differ in their noise from one sample to the next, so
     0.25 s of identical readings is a stuck driver or bus, while encoders legitimately repeat
     while the robot stands: they are checked only while a motion is commanded.
@@ -161,9 +171,10 @@ class DiagnosticsConfig:
     period: float = 1.0
     clock_stall: float = 2.0
     joint_states: SensorHealthConfig = SensorHealthConfig(min_rate=20.0, stale_after=0.1,
-                                                          silent_after=0.5, frozen_after=0.5)
+                                                          silent_after=0.5, frozen_after=0.5,
+                                                          max_rate=200.0)
     imu: SensorHealthConfig = SensorHealthConfig(min_rate=50.0, stale_after=0.1, silent_after=0.5,
-                                                 frozen_after=0.25, clip_level=8.7)
+                                                 frozen_after=0.25, clip_level=8.7, max_rate=500.0)
     odometry: SensorHealthConfig = SensorHealthConfig(min_rate=5.0)
     cmd_vel: SensorHealthConfig = SensorHealthConfig(stale_after=math.inf, silent_after=math.inf)
     pose: SensorHealthConfig = SensorHealthConfig(min_rate=10.0, stale_after=0.2, silent_after=0.5)
@@ -211,15 +222,19 @@ class SensorMonitor:
         self._values: Optional[tuple] = None
         self._same_since: Optional[float] = None  # arrival time the current values first came
         self._is_frozen = False
+        #: publisher (its node name) -> [newest arrival, s; most its stamps led their arrival in
+        #: the window, s; when that was]
+        self._publishers: dict[str, list] = {}
 
     # ------------------------------------------------------------------ input
     def reading(self, now: float, stamp: Optional[float] = None, values: Sequence[float] = (),
-                ranged: Sequence[float] = (), changing: bool = True) -> Optional[str]:
+                ranged: Sequence[float] = (), changing: bool = True, publisher: str = '') -> Optional[str]:
         """Count one reading received at ``now`` (s), measured at ``stamp`` (s, None if unknown).
 
         values: the reading's numbers, compared with the previous reading's to find a frozen
         sensor; only while ``changing`` (the readings should differ: e.g. encoders while a motion
         is commanded). ranged: the numbers the sensor's range applies to (clip_level).
+        publisher: the node that sent it ('' unknown).
         Returns FROZEN or SATURATED when the reading should not be used, None otherwise.
         """
         verdict = None
@@ -234,6 +249,8 @@ class SensorMonitor:
             self._arrivals.append(now)
             self._last_arrival = now
             self._last_delay = now - stamp if stamp is not None else math.nan
+            if publisher:
+                self._heard_from(publisher, now, -self._last_delay)
             values = tuple(values)
             if values and changing and values == self._values:
                 if now - self._same_since >= config.frozen_after:
@@ -250,6 +267,15 @@ class SensorMonitor:
                 verdict = SATURATED
             self._trim(now)
         return verdict
+
+    def _heard_from(self, publisher: str, now: float, lead: float) -> None:
+        seen = self._publishers.get(publisher)
+        if seen is None:
+            self._publishers[publisher] = [now, lead, now]
+            return
+        seen[0] = now
+        if not lead <= seen[1] or now - seen[2] > self.config.window:     # NaN: no stamp
+            seen[1], seen[2] = lead, now
 
     def rejected(self, reason: str, now: float, count: int = 1) -> None:
         """Count ``count`` readings thrown away at ``now`` for ``reason`` (a short key)."""
@@ -279,6 +305,18 @@ class SensorMonitor:
             self._rejected.popleft()
 
     # ------------------------------------------------------------------ output
+    def _future_source(self, reasons: Counter, now: float) -> str:
+        """Where readings stamped in the future were rejected: the publisher whose stamps led
+        their arrival most in the window, as a clause; '' otherwise."""
+        if not any(r.endswith(FUTURE) for r in reasons):
+            return ''
+        recent = [(seen[1], p) for p, seen in self._publishers.items()
+                  if now - seen[2] <= self.config.window and math.isfinite(seen[1])]
+        if not recent:
+            return ''
+        lead, publisher = max(recent)
+        return f'; stamped in the future: {publisher} sent readings {lead:.1f} s ahead of this node\'s clock'
+
     def rate(self, now: float) -> float:
         """Readings per second over the window (or since the first call, if shorter)."""
         with self._lock:
@@ -325,6 +363,15 @@ class SensorMonitor:
             problems.append((Level.WARN, f'{name} arrives at {rate:.1f} Hz, below the '
                                          f'{c.min_rate:g} Hz expected: its publisher or the link '
                                          f'is overloaded'))
+        if full_window and rate > c.max_rate:
+            problems.append((Level.WARN, f'{name} arrives at {rate:.0f} Hz, more than the '
+                                         f'{c.max_rate:g} Hz expected: a flood (a node publishing '
+                                         f'far more than the sensor does, or a second publisher); '
+                                         f'check what publishes {name}'))
+        publishers = sorted(p for p, seen in self._publishers.items() if now - seen[0] <= c.window)
+        if len(publishers) > 1:
+            problems.append((Level.WARN, f'{name} has {len(publishers)} publishers at once: '
+                                         f'{", ".join(publishers)}; only one should publish it'))
         if self._clipped:
             problems.append((Level.WARN, f'{len(self._clipped)} {name} readings in the last '
                                          f'{c.window:g} s reached the sensor\'s range '
@@ -332,14 +379,16 @@ class SensorMonitor:
                                          f'was faster; configure a larger full scale'))
         rejected = sum(n for _, n, _ in self._rejected)
         seen = rejected + len(self._arrivals)
-        if rejected and rejected > c.max_rejected_fraction * seen:
-            reasons = Counter()
-            for _, n, reason in self._rejected:
-                reasons[reason] += n
+        reasons = Counter()
+        for _, n, reason in self._rejected:
+            reasons[reason] += n
+        forged = any(r.endswith(FUTURE) for r in reasons)      # one is already a hostile publisher
+        if rejected and (rejected > c.max_rejected_fraction * seen or forged):
             top = ', '.join(f'{r} {n}' for r, n in reasons.most_common(3))
             problems.append((Level.WARN, f'{rejected} of the last {seen} {name} readings were '
-                                         f'rejected ({top}): see this node\'s log for why, and '
-                                         f'check what publishes {name}'))
+                                         f'rejected ({top}){self._future_source(reasons, now)}: '
+                                         f'see this node\'s log for why, and check what publishes '
+                                         f'{name}'))
         problems.sort(key=lambda p: -p[0])
         if problems:
             level = problems[0][0]
@@ -349,7 +398,9 @@ class SensorMonitor:
             message = f'{name}: {rate:.0f} Hz, newest reading {1000.0 * age:.0f} ms old'
         values = [('rate_hz', f'{rate:.1f}'), ('age_s', _seconds(age)),
                   ('delay_s', _seconds(self._last_delay)), ('received', str(self.received)),
-                  ('rejected', str(sum(self.rejections.values())))]
+                  ('rejected', str(sum(self.rejections.values()))),
+                  ('publishers', ' '.join(sorted(p for p, s in self._publishers.items()
+                                                 if now - s[0] <= c.window)))]
         values += [(f'rejected/{k}', str(v)) for k, v in sorted(self.rejections.items())]
         values += [('frozen', str(self.frozen)), ('saturated', str(self.saturated)),
                    ('saturated_in_window', str(len(self._clipped)))]

@@ -16,6 +16,13 @@ as processes of the graph under test, and the readers of what they wrote.
       (stamp - CLOCK_START), and clipping the angular velocity to +-CLIP rad/s in
       [CLIP_FROM, CLIP_TO).
 
+  python reliability_probe.py rogue_imu OUT COUNT DURATION AHEAD
+      A second /imu/data publisher (node /rogue_imu): once the estimator is connected and a
+      genuine /imu/data message has come, publishes COUNT copies of the newest genuine one
+      (plausible values) evenly over DURATION s (as fast as it can where that is faster than it
+      can), each stamped AHEAD s after its ROS time of publication, then writes the wall times
+      of its first and last publication and the count to OUT (JSON).
+
   python reliability_probe.py spin DURATION OMEGA
       The command source of an open-loop run: once a /cmd_vel subscriber is connected, turns in
       place at OMEGA rad/s for DURATION s of wall time (20 commands a second), then commands zero
@@ -251,6 +258,38 @@ def _spin(duration: float, omega: float) -> None:
         time.sleep(0.05)
 
 
+def _rogue_imu(out: str, count: int, duration: float, ahead: float) -> None:
+    import rospy
+    from sensor_msgs.msg import Imu
+
+    rospy.init_node('rogue_imu', disable_signals=True)
+    own = rospy.get_name()
+    newest = {}
+
+    def on_imu(msg):
+        if msg._connection_header.get('callerid') != own:
+            newest['msg'] = msg
+
+    rospy.Subscriber('/imu/data', Imu, on_imu, queue_size=10)
+    pub = rospy.Publisher('/imu/data', Imu, queue_size=count)
+    while pub.get_num_connections() < 1 or 'msg' not in newest:
+        time.sleep(0.02)
+    time.sleep(0.5)                      # the connection's first messages are not lost
+    first = time.time()
+    start = time.monotonic()
+    for k in range(count):
+        due = start + duration * k / count
+        wait = due - time.monotonic()
+        if wait > 0:
+            time.sleep(wait)
+        msg = newest['msg']
+        msg.header.stamp = rospy.Time.from_sec(rospy.get_time() + ahead)
+        pub.publish(msg)
+    last = time.time()
+    time.sleep(1.0)                      # let the queue go out
+    Path(out).write_text(json.dumps({'first': first, 'last': last, 'count': count}))
+
+
 if __name__ == '__main__':
     mode, rest = sys.argv[1], sys.argv[2:]
     if mode == 'record':
@@ -259,6 +298,8 @@ if __name__ == '__main__':
         _load(rest[0], *map(float, rest[1:4]))
     elif mode == 'relay':
         _relay(*map(float, rest[:6]))
+    elif mode == 'rogue_imu':
+        _rogue_imu(rest[0], int(rest[1]), float(rest[2]), float(rest[3]))
     elif mode == 'spin':
         _spin(*map(float, rest[:2]))
     else:

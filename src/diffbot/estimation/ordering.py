@@ -21,7 +21,8 @@ node's ROS time on receipt, a bag's record time), the order catches up: a stream
 while it has been heard from within ``max_wait`` of arrival time (and every stream that had
 readings does, for ``max_wait`` after the gap), whatever its stamps, until every stream heard
 since the gap has caught up in stamps. The backlogs are then merged in stamp order, not
-dropped. A command, stamped on arrival (nothing older can follow it), waits and is
+dropped. A receiver that finds out by itself that it was paused starts the catch-up
+(``Ordering.catch_up``). A command, stamped on arrival (nothing older can follow it), waits and is
 released between the streams' readings by its stamp without being waited for. A reading older
 than one already released is dropped and counted.
 
@@ -92,6 +93,13 @@ class Ordering:
     def first_dropped(self) -> float:
         """The stamp (s) of the oldest reading dropped that way; inf when none was."""
         return float(self.order[0]['first_dropped'])
+
+    def catch_up(self) -> None:
+        """Start a catch-up now (the module docstring): the receiver knows it was paused, before
+        the arrivals show it (a simulated clock read after the pause lags behind the wall)."""
+        o = self.order[0]
+        o['resumed'] = o['heard']
+        o['catching_up'] = True
 
     def __len__(self) -> int:
         return int(self.order[0]['count'])

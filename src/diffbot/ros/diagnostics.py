@@ -18,6 +18,7 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 import socket
 import threading
 import time
@@ -37,6 +38,7 @@ from diffbot.ros.watchdog import SubscriberWatchdog, publisher
 
 #: Where the configuration is read from on the parameter server (keys as DiagnosticsConfig).
 PARAM_SECTION = 'diagnostics'
+_FIGURES = re.compile(r'[-+]?[0-9][0-9.]*')     # the numbers in a status message
 TOPIC = '/diagnostics'
 
 
@@ -81,8 +83,10 @@ class DiagnosticsPublisher:
 
     def update(self, stamp: float, healths: Sequence[Health], force: bool = False) -> bool:
         """Publish ``healths`` stamped ``stamp`` (s, ROS time) when the period (wall time) is
-        over, a level changed, or ``force``; True when published."""
-        levels = {h.name: h.level for h in healths}
+        over, a level changed, what a status that is not OK says changed (its message but for
+        its figures: a new problem at the same level), or ``force``; True when published."""
+        levels = {h.name: (h.level, _FIGURES.sub('', h.message) if h.level != Level.OK else '')
+                  for h in healths}
         wall = time.monotonic()
         with self._lock:
             if not (force or wall >= self._next or levels != self._levels):

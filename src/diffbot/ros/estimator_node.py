@@ -88,6 +88,11 @@ DEFER_AT_MOST = 32             # messages left in the inbox for a later one to r
 HEALTH_PERIOD = 0.25           # s of wall time between health evaluations (published when due: a change of level within this)
 MOVING = 1e-3                  # m/s or rad/s: a command above this should make the wheels turn
 OUT_OF_ORDER = 'order/out_of_order'
+PAUSED = 'paused'              # the inbox's mark of a gap in everything received
+STOPPED_AFTER = 1.0            # s of wall time the health thread overslept by: the process was stopped or starved
+STOPPED_REPORT = 5.0           # s of wall time a pause of the process is reported (WARN) after it ended
+LOST_WINDOW = 2.0              # s of wall time over which readings dropped out of order are counted
+LOST_WARN = 25                 # readings dropped out of order in the window that make the estimate degraded (WARN)
 
 #: Which input stream a rejection key (``prefix/reason``) of the pipeline or its filter is about.
 REJECTION_STREAMS = {'wheels': 'joint_states', 'encoders': 'joint_states', 'imu': 'imu',
@@ -132,6 +137,7 @@ class EstimatorNode:
         self._throttle = PublishThrottle(self.config.publish_rate)   # which estimates are published
         self._inbox: deque = deque()             # (stream, arrival time, message) waiting to be read
         self._readers = {'joint_states': self._joint_state, 'imu': self._imu, 'cmd_vel': self._cmd_vel,
+                         PAUSED: self._paused,
                          **{s.kind: functools.partial(self._optional, s.kind) for s in OPTIONAL_SENSORS}}
         self._inbox_size = INBOX_FACTOR * self.config.queue_size
         self._read_at = min(DEFER_AT_MOST, self._inbox_size)   # messages waiting that are read anyway
@@ -142,6 +148,10 @@ class EstimatorNode:
         self.published = 0                       # estimates published
         self.resets = 0                          # clock jumps back handled
         self._newest = -math.inf                 # newest sensor stamp taken, s
+        self._heard = -math.inf                  # newest arrival (ROS time of receipt), s
+        self._received_at = math.inf             # time.monotonic() of the newest message received
+        self._stopped: Optional[tuple] = None    # (wall time it ended, s it lasted): the last pause of this process
+        self._lost = deque()                     # (wall time, readings dropped out of order) in the last LOST_WINDOW
         self._latest: Optional[Estimate] = None  # newest estimate published, for the diagnostics
         self._moving = False                     # the last command asks the wheels to turn
         self._reporter = threading.Thread(target=self._report, name='diagnostics', daemon=True)
@@ -207,6 +217,10 @@ class EstimatorNode:
         give an estimate to publish (the module docstring). stamp: s, its header's (NaN when
         unknown: read at once), None for a command (it gives no estimate: read with the next)."""
         now = self._now()
+        wall = time.monotonic()
+        if wall - self._received_at > self.pipeline.config.reorder_wait:     # nothing for a while
+            self._inbox.append((PAUSED, now, None))
+        self._received_at = wall
         if len(self._inbox) >= self._inbox_size:    # feeding cannot keep up: drop, count, say so
             self._count(f'{stream}/backlog')
             rospy.logwarn_throttle(5.0, f'{self.name}: {len(self._inbox)} messages waiting; '
@@ -230,9 +244,10 @@ class EstimatorNode:
         except convert.RejectedMessage as exc:
             monitor.rejected(exc.reason, now)
             return self._reject('joint_states', exc)
-        monitor.reading(now, float(r['stamp']), (float(r['left']), float(r['right'])), changing=self._moving)
+        monitor.reading(now, float(r['stamp']), (float(r['left']), float(r['right'])), changing=self._moving,
+                        publisher=_publisher(msg))
         self.clock_offset.reading(now, float(r['stamp']))
-        self._take(float(r['stamp']))
+        self._take(now, float(r['stamp']))
 
     def _imu(self, now: float, msg: rospy.AnyMsg) -> None:
         monitor = self.monitors['imu']
@@ -242,7 +257,7 @@ class EstimatorNode:
         except convert.RejectedMessage as exc:
             monitor.rejected(exc.reason, now)
             return self._reject('imu', exc)
-        verdict = monitor.reading(now, float(r['stamp']), values, ranged=values[:3])
+        verdict = monitor.reading(now, float(r['stamp']), values, ranged=values[:3], publisher=_publisher(msg))
         self.clock_offset.reading(now, float(r['stamp']))
         if verdict == FROZEN:          # stale values, orientation included: not fused
             count = self._count('imu/frozen')
@@ -251,7 +266,7 @@ class EstimatorNode:
             return
         if self.tf_buffer is not None:
             self._mount_from_tf(frame_id)
-        self._take(float(r['stamp']))
+        self._take(now, float(r['stamp']))
 
     def _optional(self, kind: str, now: float, msg: rospy.AnyMsg) -> None:
         """An optional sensor's message (nav_msgs/Odometry: the one type they have)."""
@@ -262,9 +277,9 @@ class EstimatorNode:
         except convert.RejectedMessage as exc:
             monitor.rejected(exc.reason, now)
             return self._reject(kind, exc)
-        monitor.reading(now, float(r['stamp']))
+        monitor.reading(now, float(r['stamp']), publisher=_publisher(msg))
         self.clock_offset.reading(now, float(r['stamp']))
-        self._take(float(r['stamp']))
+        self._take(now, float(r['stamp']))
 
     def _mount_from_tf(self, imu_frame: str) -> None:
         """The IMU's mount from TF (base_link -> the IMU's frame), looked up until it is found; it
@@ -288,19 +303,33 @@ class EstimatorNode:
         if now <= 0.0:          # use_sim_time and no /clock yet
             return
         cmd = plant_convert.body_twist_from_twist(msg, now)
-        self.monitors['cmd_vel'].reading(now)
+        self.monitors['cmd_vel'].reading(now, publisher=_publisher(msg))
         self._moving = abs(cmd.v) > MOVING or abs(cmd.omega) > MOVING
         r = self._blank_reading()
         r['kind'], r['stamp'], r['v'], r['omega'] = records.COMMAND, now, cmd.v, cmd.omega
+        r['arrival'] = now
         self._append(r)
 
-    def _take(self, stamp: float) -> None:
-        """The sensor reading just decoded goes into the pass; a clock that jumped back starts
-        the estimate over first."""
-        if stamp < self._newest - self.clock_jump_back and rospy.get_time() < self._newest - self.clock_jump_back:
-            self._start_over(stamp)
+    def _paused(self, now: float, _) -> None:
+        """Nothing was received for longer than reorder_wait (s of wall time): this process may
+        have been stopped, with the streams' backlogs in its sockets. The readings so far are
+        fed, and the stamp order catches up (Pipeline.catch_up)."""
+        self._run_pass()
+        self.pipeline.catch_up()
+
+    def _take(self, now: float, stamp: float) -> None:
+        """The sensor reading just decoded, received at ROS time ``now`` (its arrival, s), goes
+        into the pass; a clock that jumped back starts the estimate over first: ROS time went
+        back (``now`` behind the newest arrival) and the stamps with it. A stamp far behind the
+        newest alone is no evidence (the newest may be a reading stamped in the future, which the
+        pipeline rejects)."""
+        self._reading[0]['arrival'] = now
+        jump = self.clock_jump_back
+        if now < self._heard - jump and stamp < self._newest - jump:
+            self._start_over(now, stamp)
         elif stamp > self._newest:
             self._newest = stamp
+        self._heard = max(self._heard, now)
         self._append(self._reading[0])
 
     def _append(self, r) -> None:
@@ -335,7 +364,7 @@ class EstimatorNode:
             self._latest = records.estimate_of(made[i], self.name)
             self._publish(self._latest)
 
-    def _start_over(self, stamp: float) -> None:
+    def _start_over(self, now: float, stamp: float) -> None:
         """The clock jumped back (a reading stamped well before the newest one while ROS time
         went back too; a late reading alone, a backlog after a lost link, is the stamp order's
         business): feed what the pass holds before this reading, drop what waits, order afresh;
@@ -353,6 +382,7 @@ class EstimatorNode:
         self.pipeline.restart_ordering()
         self._throttle.reset()
         self._newest = stamp
+        self._heard = now
         self._latest = None
 
     def _pipeline_rejections(self) -> dict:
@@ -407,20 +437,64 @@ class EstimatorNode:
     def _report(self) -> None:
         """The diagnostics thread, on wall time (it goes on while a simulated clock stands)."""
         synced: Counter = Counter()
+        last = time.monotonic()
         while not rospy.is_shutdown():
             time.sleep(HEALTH_PERIOD)
+            wall = time.monotonic()
+            if wall - last > HEALTH_PERIOD + STOPPED_AFTER:
+                self._stopped = (wall, wall - last - HEALTH_PERIOD)
+                rospy.logwarn(f'{self.name}: this node did not run for {self._stopped[1]:.1f} s (its '
+                              f'process was stopped or starved); the readings that waited in its '
+                              f'sockets are read now, in stamp order')
+            last = wall
             now = rospy.get_time()
             counts = self._pipeline_rejections()
             for key, total in counts.items():
                 prefix = key.split('/', 1)[0]
                 stream = REJECTION_STREAMS.get(prefix, prefix)
-                if stream in self.monitors and total > synced[key]:
-                    self.monitors[stream].rejected(key, now, total - synced[key])
+                if total > synced[key]:
+                    if stream in self.monitors:
+                        self.monitors[stream].rejected(key, now, total - synced[key])
+                    if key == OUT_OF_ORDER:
+                        self._lost.append((wall, total - synced[key]))
+                    if key.endswith('/future'):
+                        rospy.logwarn_throttle(5.0, f'{self.name}: {total} {stream} readings stamped more than '
+                                                    f'{self.pipeline.config.ekf.future_tolerance:g} s ahead '
+                                                    f'of their arrival rejected; see /diagnostics for '
+                                                    f'their publisher')
                 synced[key] = total
+            while self._lost and self._lost[0][0] < wall - LOST_WINDOW:
+                self._lost.popleft()
             try:
                 self.diagnostics.update(now, self.healths(now, counts))
             except rospy.ROSException:
                 return
+
+    def _continuity(self, estimate: Health, wall: float, per_second: float) -> Health:
+        """The estimate's health made worse by readings lost out of order in the last
+        LOST_WINDOW s (degraded, WARN, from LOST_WARN; lost, ERROR, from a second of the fused
+        sensors' readings, ``per_second``) and by a pause of this process that ended in the last
+        STOPPED_REPORT s (WARN). wall: time.monotonic()."""
+        lost = sum(n for _, n in self._lost)
+        problems = []
+        if lost >= max(per_second, LOST_WARN):
+            problems.append((Level.ERROR, f'lost: {lost} readings dropped out of order in the last '
+                                          f'{LOST_WINDOW:g} s, more than a second of them; the '
+                                          f'estimate is not usable'))
+        elif lost >= LOST_WARN:
+            problems.append((Level.WARN, f'degraded: {lost} readings dropped out of order in the last '
+                                         f'{LOST_WINDOW:g} s'))
+        if self._stopped is not None and wall - self._stopped[0] <= STOPPED_REPORT:
+            problems.append((Level.WARN, f'this node did not run for {self._stopped[1]:.1f} s '
+                                         f'{wall - self._stopped[0]:.1f} s ago (its process was '
+                                         f'stopped or starved); the readings that waited were read '
+                                         f'in stamp order, {lost} dropped'))
+        if not problems:
+            return estimate
+        level = max(estimate.level, *(p[0] for p in problems))
+        message = '; '.join([p[1] for p in problems] + [estimate.message])
+        values = estimate.values + (('lost_in_window', str(lost)),)
+        return Health(estimate.name, level, message, values)
 
     def healths(self, now: float, rejections: dict) -> list[Health]:
         """The estimate's health first, then each input's, then the clock's (under sim time).
@@ -445,8 +519,15 @@ class EstimatorNode:
         if OUT_OF_ORDER in rejections:
             extra.append(('first_out_of_order_stamp', f'{self.pipeline.ordering.first_dropped:.3f}'))
         estimate = estimator_health('estimate', {s: inputs[s] for s in self.fused}, self._latest, extra)
+        estimate = self._continuity(estimate, wall, sum(self.monitors[s].rate(now) for s in self.fused))
         clocks = [clock] if clock is not None else [self.clock_offset.health(now)]
         return [estimate] + list(inputs.values()) + clocks
+
+
+def _publisher(msg) -> str:
+    """The node that published msg (its connection's callerid; '' unknown)."""
+    header = getattr(msg, '_connection_header', None) or {}
+    return header.get('callerid', '')
 
 
 def main() -> None:

@@ -116,13 +116,14 @@ class EstimatorConfig:
 
     publish_rate: Hz of estimate stamps published (the newest estimate once per 1 / rate s of
     message time); 0 publishes every estimate. planar_variance: m^2 / rad^2 of z, roll, pitch in
-    the 6x6 covariances. queue_size: of the sensor subscribers (deep enough for 250 Hz IMU
-    bursts) and of the publishers. (How long a reading waits for the other sensor topics, to
+    the 6x6 covariances. queue_size: of the sensor subscribers and of the publishers: rospy keeps
+    at most this many of the messages one read of a socket returns, so it must hold the backlog
+    a pause of the node leaves (1000: 4 s of the 250 Hz IMU, 10 s of the encoders). (How long a reading waits for the other sensor topics, to
     be fed in stamp order, is ``reorder_wait`` of config/estimation.yaml: the replay uses it too.)
     """
     publish_rate: float = 50.0
     planar_variance: float = 1e-9
-    queue_size: int = 200
+    queue_size: int = 1000
 
     def __post_init__(self):
         if self.publish_rate < 0.0 or not self.planar_variance > 0.0 or self.queue_size < 1:
