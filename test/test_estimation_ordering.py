@@ -151,12 +151,11 @@ def test_interleave_passes_mounts_at_their_place():
     assert interleaved(items) == [0, 1, 2, 3]
 
 
-def backlog(arrival_known: bool, clock_lags: bool = False, told: bool = False):
+def backlog(arrival_known: bool, clock_lags: bool = False):
     """Encoders (100 Hz) and IMU (250 Hz) arriving as stamped until 1 s, then a 3 s pause of
     the receiving process: afterwards the IMU's thread reads its whole backlog before the
     encoders' thread reads theirs (all at 4 s; with ``clock_lags``, a simulated clock not yet
-    caught up: still 1 s). ``told``: the receiver says it was paused first (catch_up). The
-    order's release; what it dropped."""
+    caught up: still 1 s). The order's release; what it dropped."""
     order = Ordering(max_wait=0.1)
     live = [(0.01 * k, WHEELS) for k in range(1, 101)] + [(0.004 * k + 0.0005, IMU) for k in range(1, 250)]
     late = ([(0.004 * k + 0.0005, IMU) for k in range(250, 1000)]
@@ -164,8 +163,6 @@ def backlog(arrival_known: bool, clock_lags: bool = False, told: bool = False):
     out = []
     resumed = 1.0 if clock_lags else 4.0
     for i, (stamp, kind) in enumerate(sorted(live) + late):
-        if told and i == len(live):
-            order.catch_up()
         r = reading(kind, stamp)
         r['arrival'] = (stamp if stamp < 1.0 else resumed + 1e-5 * i) if arrival_known else math.nan
         assert order.push(r) is None
@@ -188,7 +185,31 @@ def test_without_arrival_times_the_backlog_read_one_stream_first_is_dropped():
     assert dropped > 250
 
 
-def test_a_receiver_that_knows_it_was_paused_merges_the_backlog_even_before_its_clock_shows_it():
-    assert backlog(arrival_known=True, clock_lags=True)[1] > 250       # the arrivals show no gap
-    released, dropped = backlog(arrival_known=True, clock_lags=True, told=True)
+def test_the_backlog_is_merged_also_while_a_simulated_clock_has_not_caught_up():
+    """Under use_sim_time the node's ROS clock, read right after the pause, may not have moved
+    yet: the arrivals show no gap, and the streams heard from are waited for."""
+    released, dropped = backlog(arrival_known=True, clock_lags=True)
     assert dropped == 0 and released == sorted(released)
+
+
+def test_a_second_publisher_stamped_ahead_holds_up_nothing_and_drops_nothing():
+    """A rogue IMU reading stamped 2 s ahead (within the estimators' future_tolerance) among
+    live streams: the genuine readings go on in stamp order, the rogue one waits for its turn;
+    without arrival times the encoders looked silent and 2 s of readings were dropped."""
+    for arrival_known in (True, False):
+        order = Ordering(max_wait=0.1)
+        stream = sorted([(0.01 * k, WHEELS) for k in range(1, 400)] + [(0.004 * k + 0.0005, IMU) for k in range(1, 1000)])
+        out = []
+        for i, (stamp, kind) in enumerate(stream):
+            pushed = [(stamp, kind)] + ([(stamp + 2.0, IMU)] if i == 300 else [])
+            for s, k in pushed:
+                r = reading(k, s)
+                r['arrival'] = stamp if arrival_known else math.nan
+                order.push(r)
+                while (released := order.release()) is not None:
+                    out.append(float(released[0]['left']))
+        out += flush(order)
+        if arrival_known:
+            assert order.dropped == 0 and len(out) == len(stream) + 1 and out == sorted(out)
+        else:
+            assert order.dropped > 400

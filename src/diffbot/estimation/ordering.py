@@ -6,23 +6,23 @@ in the order of the messages' stamps instead makes its result a function of the 
 node online and ``python -m diffbot replay`` offline compute the same estimates.
 
 Each sensor stream arrives in its own stamp order (one TCP connection). The stamp order keeps,
-per stream, the newest stamp seen (its watermark) and releases a waiting reading once every live
-stream's watermark has reached the reading's stamp: nothing older can still come. A stream whose
-watermark trails the newest stamp of all by more than ``max_wait`` counts as silent (a dropout, a
-sensor that is not there) and is not waited for; a stream not heard from yet is waited for during
-the first ``max_wait`` after the first reading. Ties go in the order of the streams (records.KINDS),
-then of arrival.
+per stream, the stamp of its latest reading (its watermark) and releases a waiting reading once
+every live stream's watermark has reached the reading's stamp: nothing older can still come. (The
+latest, not the largest: a reading of a second publisher stamped ahead of the others does not
+stand for its stream once the genuine next one comes.) A stream is live while its watermark is
+within ``max_wait`` of the newest stamp of all, or, for readings of known arrival (the node's ROS
+time on receipt, a bag's record time), while it has been heard from within ``max_wait`` of arrival
+time, whatever its stamps; one neither is silent (a dropout, a sensor that is not there) and is
+not waited for. A stream not heard from yet is waited for during the first ``max_wait`` after the
+first reading. Ties go in the order of the streams (records.KINDS), then of arrival.
 
 A pause of the node's own process (a loaded machine, a garbage-collection stall, a suspended
-terminal) leaves every stream's backlog in its socket; after it, the streams' threads read
-their backlogs side by side, one possibly well ahead of the others in stamps. So when a reading
-arrives more than ``max_wait`` after the last one of any stream (readings of known arrival: the
-node's ROS time on receipt, a bag's record time), the order catches up: a stream counts as live
-while it has been heard from within ``max_wait`` of arrival time (and every stream that had
-readings does, for ``max_wait`` after the gap), whatever its stamps, until every stream heard
-since the gap has caught up in stamps. The backlogs are then merged in stamp order, not
-dropped. A receiver that finds out by itself that it was paused starts the catch-up
-(``Ordering.catch_up``). A command, stamped on arrival (nothing older can follow it), waits and is
+terminal) leaves every stream's backlog in its socket; after it, the streams' threads read their
+backlogs side by side, one possibly well ahead of the others in stamps and heard from first. The
+streams heard from are waited for, and when a reading arrives more than ``max_wait`` after the
+last one of any stream, every stream that had readings is waited for during the next
+``max_wait`` of arrival time, until its own thread delivers: the backlogs are merged in stamp
+order, not dropped. A command, stamped on arrival (nothing older can follow it), waits and is
 released between the streams' readings by its stamp without being waited for. A reading older
 than one already released is dropped and counted.
 
@@ -49,7 +49,7 @@ _COMMAND_RANK = _STREAMS            # a waiting command goes after the streams' 
 
 ORDER = np.dtype([
     ('max_wait', np.float64),                   # s
-    ('watermark', np.float64, _STREAMS),        # s, the newest stamp of each stream
+    ('watermark', np.float64, _STREAMS),        # s, the stamp of each stream's latest reading
     ('released', np.float64),                   # s, the newest stamp released
     ('first', np.float64),                      # s, the oldest stamp seen
     ('arrivals', np.int64),                     # readings taken so far (their arrival order)
@@ -59,7 +59,6 @@ ORDER = np.dtype([
     ('heard', np.float64),                      # s, the newest arrival (ROS time of receipt)
     ('heard_from', np.float64, _STREAMS),       # s, each stream's newest arrival
     ('resumed', np.float64),                    # s, the arrival that ended the last gap of all
-    ('catching_up', np.bool_),                  # after a gap, until the streams caught up
     ('key_stamp', np.float64, CAPACITY),        # each waiting reading's place: stamp,
     ('key_rank', np.int64, CAPACITY),           # its stream's rank,
     ('key_arrival', np.int64, CAPACITY),        # and its arrival
@@ -94,13 +93,6 @@ class Ordering:
         """The stamp (s) of the oldest reading dropped that way; inf when none was."""
         return float(self.order[0]['first_dropped'])
 
-    def catch_up(self) -> None:
-        """Start a catch-up now (the module docstring): the receiver knows it was paused, before
-        the arrivals show it (a simulated clock read after the pause lags behind the wall)."""
-        o = self.order[0]
-        o['resumed'] = o['heard']
-        o['catching_up'] = True
-
     def __len__(self) -> int:
         return int(self.order[0]['count'])
 
@@ -131,7 +123,7 @@ def push(o, waiting, r):
     """Take reading r (not a mount; the order not ``full``): hold it, or drop it (counted) when
     it is older than what was released already. A command waits at its arrival stamp and is not
     waited for. Its arrival (if known) is heard: one more than max_wait after the last starts
-    a catch-up (the module docstring)."""
+    a catch-up (the module docstring). The reading's stamp becomes its stream's watermark."""
     stamp = r.stamp
     _hear(o, r)
     if r.kind == COMMAND:
@@ -142,8 +134,7 @@ def push(o, waiting, r):
         o.first_dropped = min(o.first_dropped, stamp)
     else:
         _insert(o, waiting, r, stamp, r.kind)
-    if stamp > o.watermark[r.kind]:
-        o.watermark[r.kind] = stamp
+    o.watermark[r.kind] = stamp
     o.first = min(o.first, stamp)
 
 
@@ -154,18 +145,20 @@ def _hear(o, r):
         return
     if arrival - o.heard > o.max_wait and o.heard > -math.inf:     # a gap in everything
         o.resumed = arrival
-        o.catching_up = True
     o.heard = max(o.heard, arrival)
     if r.kind != COMMAND:
         o.heard_from[r.kind] = max(o.heard_from[r.kind], arrival)
 
 
 @njit
-def _catching_up_with(o, k):
-    """Whether stream k, behind in stamps, is waited for while the order catches up."""
-    if o.heard - o.resumed <= o.max_wait:          # just after the gap: every stream that had readings
-        return True
-    return o.heard_from[k] >= o.resumed and o.heard - o.heard_from[k] <= o.max_wait
+def _live(o, k, newest, starting):
+    """Whether stream k is waited for (the module docstring); newest: the newest watermark, s;
+    starting: within max_wait of the first stamp."""
+    w = o.watermark[k]
+    if w == -math.inf:
+        return starting
+    return (w >= newest - o.max_wait or o.heard - o.heard_from[k] <= o.max_wait
+            or o.heard - o.resumed <= o.max_wait)
 
 
 @njit
@@ -181,16 +174,9 @@ def release(o, waiting, out):
         return False
     starting = newest - o.first <= o.max_wait
     ready_until = math.inf
-    behind = False                                  # a stream waited for only while catching up
     for k in range(_STREAMS):
-        w = o.watermark[k]
-        if w >= newest - o.max_wait or (starting and w == -math.inf):
-            ready_until = min(ready_until, w)
-        elif o.catching_up and w > -math.inf and _catching_up_with(o, k):
-            ready_until = min(ready_until, w)
-            behind = True
-    if o.catching_up and not behind and o.heard - o.resumed > o.max_wait:
-        o.catching_up = False
+        if _live(o, k, newest, starting):
+            ready_until = min(ready_until, o.watermark[k])
     i = _oldest(o)
     if o.key_stamp[i] > ready_until:
         return False

@@ -106,12 +106,6 @@ class Pipeline:
         if self.ordering is not None:
             self.ordering = Ordering(self.config.reorder_wait)
 
-    def catch_up(self) -> None:
-        """The caller was paused (its readings wait in a backlog): the stamp order merges the
-        streams' backlogs however their threads deliver them (ordering.Ordering.catch_up)."""
-        if self.ordering is not None:
-            self.ordering.catch_up()
-
     def _buffer(self, n: int) -> np.ndarray:
         """Room for the estimates of n readings (and of those the order holds)."""
         need = n + (len(self.ordering) if self.ordering is not None else 0)

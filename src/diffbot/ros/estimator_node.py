@@ -88,7 +88,6 @@ DEFER_AT_MOST = 32             # messages left in the inbox for a later one to r
 HEALTH_PERIOD = 0.25           # s of wall time between health evaluations (published when due: a change of level within this)
 MOVING = 1e-3                  # m/s or rad/s: a command above this should make the wheels turn
 OUT_OF_ORDER = 'order/out_of_order'
-PAUSED = 'paused'              # the inbox's mark of a gap in everything received
 STOPPED_AFTER = 1.0            # s of wall time the health thread overslept by: the process was stopped or starved
 STOPPED_REPORT = 5.0           # s of wall time a pause of the process is reported (WARN) after it ended
 LOST_WINDOW = 2.0              # s of wall time over which readings dropped out of order are counted
@@ -137,7 +136,6 @@ class EstimatorNode:
         self._throttle = PublishThrottle(self.config.publish_rate)   # which estimates are published
         self._inbox: deque = deque()             # (stream, arrival time, message) waiting to be read
         self._readers = {'joint_states': self._joint_state, 'imu': self._imu, 'cmd_vel': self._cmd_vel,
-                         PAUSED: self._paused,
                          **{s.kind: functools.partial(self._optional, s.kind) for s in OPTIONAL_SENSORS}}
         self._inbox_size = INBOX_FACTOR * self.config.queue_size
         self._read_at = min(DEFER_AT_MOST, self._inbox_size)   # messages waiting that are read anyway
@@ -149,7 +147,6 @@ class EstimatorNode:
         self.resets = 0                          # clock jumps back handled
         self._newest = -math.inf                 # newest sensor stamp taken, s
         self._heard = -math.inf                  # newest arrival (ROS time of receipt), s
-        self._received_at = math.inf             # time.monotonic() of the newest message received
         self._stopped: Optional[tuple] = None    # (wall time it ended, s it lasted): the last pause of this process
         self._lost = deque()                     # (wall time, readings dropped out of order) in the last LOST_WINDOW
         self._latest: Optional[Estimate] = None  # newest estimate published, for the diagnostics
@@ -217,10 +214,6 @@ class EstimatorNode:
         give an estimate to publish (the module docstring). stamp: s, its header's (NaN when
         unknown: read at once), None for a command (it gives no estimate: read with the next)."""
         now = self._now()
-        wall = time.monotonic()
-        if wall - self._received_at > self.pipeline.config.reorder_wait:     # nothing for a while
-            self._inbox.append((PAUSED, now, None))
-        self._received_at = wall
         if len(self._inbox) >= self._inbox_size:    # feeding cannot keep up: drop, count, say so
             self._count(f'{stream}/backlog')
             rospy.logwarn_throttle(5.0, f'{self.name}: {len(self._inbox)} messages waiting; '
@@ -309,13 +302,6 @@ class EstimatorNode:
         r['kind'], r['stamp'], r['v'], r['omega'] = records.COMMAND, now, cmd.v, cmd.omega
         r['arrival'] = now
         self._append(r)
-
-    def _paused(self, now: float, _) -> None:
-        """Nothing was received for longer than reorder_wait (s of wall time): this process may
-        have been stopped, with the streams' backlogs in its sockets. The readings so far are
-        fed, and the stamp order catches up (Pipeline.catch_up)."""
-        self._run_pass()
-        self.pipeline.catch_up()
 
     def _take(self, now: float, stamp: float) -> None:
         """The sensor reading just decoded, received at ROS time ``now`` (its arrival, s), goes
