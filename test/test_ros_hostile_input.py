@@ -11,6 +11,11 @@ Asserted, for each: the estimate stays within CLOSE of the ground truth (or is r
 usable), /diagnostics says what happened within REPORT_WITHIN s (the topic, the publishers),
 the estimate is never started over, and at the end the controller reports the goal reached
 only with the ground truth within CLOSE of the goal.
+
+A second run: readings dropped. The rogue publishes STALE copies stamped a second in the past
+within a second: the stamp order drops them (older than what it released), more than a second's
+worth of readings, so the EKF reports its estimate lost (ERROR), and the controller, told so on
+/diagnostics, ends the run as 'done: estimate_lost', never 'done: goal_reached'.
 """
 import json
 import math
@@ -35,6 +40,7 @@ ROGUE_FUTURE = 50            # messages, over a second
 AHEAD = 10.0                 # s ahead of ROS time
 PAUSE = 3.0                  # s of SIGSTOP
 FLOOD = 5000                 # messages in a second
+STALE = 1500                 # messages stamped a second behind, in a second
 CLOSE = 0.05                 # m, the estimate to the ground truth, the truth to the goal
 REPORT_WITHIN = 1.0          # s of wall time from the event to its report on /diagnostics
 POSE_TIMEOUT = 0.5           # s, config/ros.yaml controller.pose_timeout
@@ -169,3 +175,20 @@ def test_the_goal_is_reported_reached_only_with_the_truth_at_the_goal(run):
         assert miss <= CLOSE
     e = errors(run)
     print(f'run: estimate within {1000 * e[:, 1].max():.1f} mm of the truth throughout')
+
+
+def test_an_estimate_that_dropped_a_second_of_readings_is_reported_lost_and_never_ends_at_the_goal(tmp_path):
+    with Graph(tmp_path) as g:
+        launch = g.launch('sim.launch', {}, 'launch.log')
+        g.status_after(0.0, 'running', 120.0, alive=[launch])
+        time.sleep(2.0)
+        stale = rogue(g, 'stale', STALE, 1.0, -1.0)
+        done = g.status_after(0.0, 'done', 120.0, alive=[launch])
+        output = launch.output()
+    report = first_report({'out': g.out}, ESTIMATE_STATUS, stale['first'], ERROR, 'lost')
+    assert report is not None and report['values']['estimate_lost'] == 'true'
+    print(f"\nlost: reported {report['wall'] - stale['first']:.2f} s after the rogue's first: "
+          f"{report['message'][:120]}; the run ended {done['data']!r}")
+    assert report['wall'] - stale['first'] <= 1.0 + REPORT_WITHIN       # the rogue publishes for a second
+    assert done['data'] == 'done: estimate_lost'
+    assert 'the estimate was reported lost' in output

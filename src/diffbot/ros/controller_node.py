@@ -53,6 +53,11 @@ The time spent holding does not count as time of the run: the controller's clock
 timed reference, its timeout) stands still meanwhile, so a run interrupted for minutes resumes
 where it was. A clock that jumps back (a restarted simulation) starts the trajectory over.
 
+An estimate reported lost. The controller reads its estimator's status on /diagnostics (the
+status ``<the pose publisher's node>: estimate``): once that says the estimate was lost during
+the run (more than a second of readings dropped: ``estimate_lost`` true), the run does not end
+as ``done: goal_reached``, whatever the estimate says, but as ``done: estimate_lost``.
+
 Fresh commands only. A command is computed only from an estimate newer than the last one used:
 a control step that finds none publishes nothing (the plant holds the last command for up to
 its 0.5 s timeout), so a link that fails leaves at most one command in flight, then the zeros
@@ -74,6 +79,7 @@ import time
 from typing import Optional
 
 import rospy
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Path
 from std_msgs.msg import String
@@ -102,6 +108,10 @@ ANNOUNCE_PERIOD = 2.0      # s of wall time between announcements while subscrib
 ANNOUNCE_TIMES = 10        # announcements after one hold at most
 SHUTDOWN_FLUSH = 0.2       # s of wall time for the last status to go out
 STOPPED = 'stopped: '      # the status once the node ends before the run is over
+DIAGNOSTICS = '/diagnostics'
+LOST_KEY = 'estimate_lost' # the estimator's key/value (true) when its estimate was lost
+GOAL_REACHED = 'goal_reached'
+LOST_REASON = 'estimate_lost'   # the end instead of goal_reached after an estimate reported lost
 PROGRESS_PARAM = '~progress'
 CLOCK_OFFSET = 'holding: the robot\'s clock and this computer\'s disagree'
 CLOCK_STOPPED = ('holding: the ROS clock has stopped: under use_sim_time it comes from /clock, '
@@ -139,6 +149,8 @@ class ControllerNode:
         self._last_used: Optional[float] = None  # stamp of the estimate of the last command
         self._subscribers_held = 0               # cmd_vel subscribers when the hold began
         self._announce = 0                       # announcements of /cmd_vel still to make
+        self._pose_publisher = ''                # the node the newest estimate came from
+        self._lost: Optional[str] = None         # its estimator's word that the estimate was lost this run
         q = self.config.queue_size
         self.cmd_pub = publisher(ros.topics.cmd_vel, Twist, queue_size=q)
         stamped_topic = params.private('cmd_vel_stamped', '', str)
@@ -152,6 +164,7 @@ class ControllerNode:
         self.clock_offset = ClockOffsetMonitor(f'the pose estimates on {rospy.resolve_name(ros.topics.dead_reckoning)}',
                                                diagnostics.clock_offset)
         self.pose_sub = self.watchdog.subscribe(ros.topics.dead_reckoning, rospy.AnyMsg, self.on_pose, q)
+        self.watchdog.subscribe(DIAGNOSTICS, DiagnosticArray, self.on_diagnostics, q)
         self.pose_monitor = SensorMonitor(self.pose_sub.resolved_name, diagnostics.pose,
                                           'is the estimator running, and are its sensors arriving '
                                           '(see its status)?')
@@ -186,6 +199,18 @@ class ControllerNode:
         self.clock_offset.reading(now, est.stamp)
         with self._lock:
             self._estimate = est
+            self._pose_publisher = msg._connection_header.get('callerid', '')
+
+    def on_diagnostics(self, msg: DiagnosticArray) -> None:
+        """Note the pose publisher's word that its estimate was lost (``estimate_lost``)."""
+        name = f'{self._pose_publisher}: estimate'
+        for status in msg.status:
+            if status.name == name and any(kv.key == LOST_KEY and kv.value == 'true' for kv in status.values):
+                with self._lock:
+                    if self._lost is None:
+                        self._lost = status.message
+                        rospy.logwarn(f'{self.name} controller: the estimate was reported lost '
+                                      f'({status.message}): this run cannot end at the goal')
 
     # -------------------------------------------------------------------- control
     def on_timer(self, event) -> None:
@@ -251,7 +276,10 @@ class ControllerNode:
         self._record_driven(est, now)
         if out.done:
             self._done_at = now
-            self._set_status(f'done: {out.reason}')
+            with self._lock:
+                lost = self._lost
+            reason = LOST_REASON if lost is not None and out.reason == GOAL_REACHED else out.reason
+            self._set_status(f'done: {reason}')
         else:
             self._set_status('running')
 
@@ -271,6 +299,7 @@ class ControllerNode:
         self._done_at = None
         self._paused = 0.0
         self._hold_since = None
+        self._lost = None
         self._driven.clear()
         self._last_path_publish = -1e9
 

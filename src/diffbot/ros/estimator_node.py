@@ -36,10 +36,14 @@ lock free; one that finds it taken leaves its message to the holder, which looks
 again after letting go.
 
 Health (diffbot.diagnostics, configuration /diffbot/diagnostics): every input topic has a
-monitor (rate, age, delay, rejections; the IMU also frozen and clipped readings, the encoders
-frozen while a motion is commanded), and the estimate its own status: degraded (WARN) while a
-fused sensor is unusable, the filter going on with the others and the commands while its
-covariance grows, ERROR with none. They are published on /diagnostics every
+monitor (rate, age, delay, rejections; a flood above its max_rate; its publishers, two at once
+named; the IMU also frozen and clipped readings, the encoders frozen while a motion is
+commanded; readings the pipeline rejected as stamped in the future, with the publisher that
+sent them), and the estimate its own status: degraded (WARN) while a fused sensor is unusable,
+the filter going on with the others and the commands while its covariance grows, ERROR with
+none; WARN for STOPPED_REPORT s after this process did not run (stopped, starved); WARN from
+LOST_WARN readings dropped out of order in LOST_WINDOW s, ERROR (lost, key ``estimate_lost``
+true, which the controller reads) from a second's worth. They are published on /diagnostics every
 ``diagnostics.period`` s of wall time and at once on a change of level. IMU readings found
 frozen (the same values again and again) are not fused (counted as rejected ``imu/frozen``);
 readings at the sensor's range (clipped) are reported and left to the filter's gate, which
@@ -459,11 +463,13 @@ class EstimatorNode:
     def _continuity(self, estimate: Health, wall: float, per_second: float) -> Health:
         """The estimate's health made worse by readings lost out of order in the last
         LOST_WINDOW s (degraded, WARN, from LOST_WARN; lost, ERROR, from a second of the fused
-        sensors' readings, ``per_second``) and by a pause of this process that ended in the last
+        sensors' readings, ``per_second``, Hz: their rates, a flood counted at half its max_rate)
+        and by a pause of this process that ended in the last
         STOPPED_REPORT s (WARN). wall: time.monotonic()."""
         lost = sum(n for _, n in self._lost)
         problems = []
-        if lost >= max(per_second, LOST_WARN):
+        is_lost = lost >= max(per_second, LOST_WARN)
+        if is_lost:
             problems.append((Level.ERROR, f'lost: {lost} readings dropped out of order in the last '
                                           f'{LOST_WINDOW:g} s, more than a second of them; the '
                                           f'estimate is not usable'))
@@ -479,7 +485,7 @@ class EstimatorNode:
             return estimate
         level = max(estimate.level, *(p[0] for p in problems))
         message = '; '.join([p[1] for p in problems] + [estimate.message])
-        values = estimate.values + (('lost_in_window', str(lost)),)
+        values = estimate.values + (('lost_in_window', str(lost)), ('estimate_lost', str(is_lost).lower()))
         return Health(estimate.name, level, message, values)
 
     def healths(self, now: float, rejections: dict) -> list[Health]:
@@ -505,7 +511,8 @@ class EstimatorNode:
         if OUT_OF_ORDER in rejections:
             extra.append(('first_out_of_order_stamp', f'{self.pipeline.ordering.first_dropped:.3f}'))
         estimate = estimator_health('estimate', {s: inputs[s] for s in self.fused}, self._latest, extra)
-        estimate = self._continuity(estimate, wall, sum(self.monitors[s].rate(now) for s in self.fused))
+        nominal = sum(min(self.monitors[s].rate(now), self.monitors[s].config.max_rate / 2.0) for s in self.fused)
+        estimate = self._continuity(estimate, wall, nominal)
         clocks = [clock] if clock is not None else [self.clock_offset.health(now)]
         return [estimate] + list(inputs.values()) + clocks
 
