@@ -28,7 +28,8 @@ Publishes, every control period (ROS time, so /clock under use_sim_time):
   reference_pose   geometry_msgs/PoseStamped in world, the point the controller tracks
   driven_path      nav_msgs/Path in odom, the estimated poses driven so far (twice a second)
   status           std_msgs/String, latched, on change: 'waiting for a pose estimate',
-                   'running', 'holding: ...', 'done: <reason>' (goal_reached, end_of_path, ...),
+                   'running', 'holding: ...', 'done: <reason>' (goal_reached, end_of_path,
+                   estimate_lost, ...),
                    and 'stopped: ...' when the node ends before the run is over
   /diagnostics     the pose input (rate, age, rejections) and the control state, each with a
                    level and a sentence, every diagnostics.period s of wall time and on change
