@@ -94,10 +94,10 @@ def errors(run, wall0=-math.inf, wall1=math.inf):
                                             r['y'] - np.interp(r['stamp'], t, y))) for r in est]).reshape(-1, 2)
 
 
-def first_report(run, name, after, level, *words):
-    """The first status ``name`` received after wall time ``after`` at ``level`` or worse whose
-    message holds every one of ``words``."""
-    return next((s for s in probe.statuses(run['out'], name) if s['wall'] > after and s['level'] >= level
+def first_report(out, name, after, level, *words):
+    """The first status ``name`` the probe recorded in ``out`` after wall time ``after`` at
+    ``level`` or worse whose message holds every one of ``words``."""
+    return next((s for s in probe.statuses(out, name) if s['wall'] > after and s['level'] >= level
                  and all(w in s['message'] for w in words)), None)
 
 
@@ -109,10 +109,10 @@ def counted(run, key):
 
 def test_stamps_from_the_future_are_rejected_counted_and_reported_with_their_publisher(run):
     start = run['future']['first']
-    report = first_report(run, IMU_STATUS, start, WARN, 'future', ROGUE)
+    report = first_report(run['out'], IMU_STATUS, start, WARN, 'future', ROGUE)
     assert report is not None
     print(f"\nfuture: reported {report['wall'] - start:.2f} s after the first: {report['message'][:160]}")
-    assert report['wall'] - start <= 1.0 + REPORT_WITHIN        # the rogue publishes for a second
+    assert report['wall'] - start <= REPORT_WITHIN
     assert counted(run, 'imu/future') == ROGUE_FUTURE
     assert 'starting the estimate over' not in run['output']
     est = probe.statuses(run['out'], ESTIMATE_STATUS)[-1]
@@ -124,7 +124,7 @@ def test_stamps_from_the_future_are_rejected_counted_and_reported_with_their_pub
 
 def test_two_publishers_of_the_imu_are_reported_naming_both(run):
     start = run['future']['first']
-    report = first_report(run, IMU_STATUS, start, WARN, 'publishers at once', ROGUE, '/plant')
+    report = first_report(run['out'], IMU_STATUS, start, WARN, 'publishers at once', ROGUE, '/plant')
     assert report is not None and report['wall'] - start <= REPORT_WITHIN
 
 
@@ -134,7 +134,7 @@ def test_a_paused_estimator_reads_its_backlog_in_stamp_order_and_says_so(run):
     held = next((r for r in statuses if r['data'].startswith('holding: the pose estimate is older')), None)
     assert held is not None and held['wall'] - stopped <= POSE_TIMEOUT + 0.5
     assert any(r['data'] == 'running' and r['wall'] > held['wall'] for r in statuses)
-    report = first_report(run, ESTIMATE_STATUS, resumed, WARN, 'did not run for')
+    report = first_report(run['out'], ESTIMATE_STATUS, resumed, WARN, 'did not run for')
     assert report is not None
     print(f"\npause: reported {report['wall'] - resumed:.2f} s after SIGCONT: {report['message'][:160]}")
     assert report['wall'] - resumed <= REPORT_WITHIN
@@ -152,12 +152,12 @@ def test_a_paused_estimator_reads_its_backlog_in_stamp_order_and_says_so(run):
 def test_a_flood_is_reported_and_the_estimate_stays_close_or_is_reported_unusable(run):
     start, end = run['flood']['first'], run['flood']['last']
     rate = FLOOD / max(end - start, 1e-3)
-    report = first_report(run, IMU_STATUS, start, WARN, 'flood')
+    report = first_report(run['out'], IMU_STATUS, start, WARN, 'flood')
     assert report is not None
     print(f"\nflood: {rate:.0f} Hz published, reported {report['wall'] - start:.2f} s after its start: "
           f"{report['message'][:200]}")
     assert report['wall'] - start <= REPORT_WITHIN
-    assert first_report(run, IMU_STATUS, start, WARN, 'publishers at once', ROGUE) is not None
+    assert first_report(run['out'], IMU_STATUS, start, WARN, 'publishers at once', ROGUE) is not None
     e = errors(run, start, end + 2.0)
     unusable = [s for s in probe.statuses(run['out'], ESTIMATE_STATUS) if start <= s['wall'] <= end + 2.0
                 and s['level'] == ERROR]
@@ -173,6 +173,8 @@ def test_the_goal_is_reported_reached_only_with_the_truth_at_the_goal(run):
     print(f"\nend: {run['done']['data']}, the truth {1000 * miss:.1f} mm from the goal")
     if run['done']['data'] == 'done: goal_reached':
         assert miss <= CLOSE
+    ends = [r['data'] for r in probe.records(run['out'], '/robot_controller/status') if r['data'].startswith('done')]
+    assert ends == [run['done']['data']] and 'starting the trajectory over' not in run['output']
     e = errors(run)
     print(f'run: estimate within {1000 * e[:, 1].max():.1f} mm of the truth throughout')
 
@@ -185,10 +187,10 @@ def test_an_estimate_that_dropped_a_second_of_readings_is_reported_lost_and_neve
         stale = rogue(g, 'stale', STALE, 1.0, -1.0)
         done = g.status_after(0.0, 'done', 120.0, alive=[launch])
         output = launch.output()
-    report = first_report({'out': g.out}, ESTIMATE_STATUS, stale['first'], ERROR, 'lost')
+    report = first_report(g.out, ESTIMATE_STATUS, stale['first'], ERROR, 'lost')
     assert report is not None and report['values']['estimate_lost'] == 'true'
     print(f"\nlost: reported {report['wall'] - stale['first']:.2f} s after the rogue's first: "
           f"{report['message'][:120]}; the run ended {done['data']!r}")
-    assert report['wall'] - stale['first'] <= 1.0 + REPORT_WITHIN       # the rogue publishes for a second
+    assert report['wall'] - stale['first'] <= REPORT_WITHIN
     assert done['data'] == 'done: estimate_lost'
     assert 'the estimate was reported lost' in output
