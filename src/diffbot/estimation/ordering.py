@@ -122,8 +122,9 @@ def full(o):
 def push(o, waiting, r):
     """Take reading r (not a mount; the order not ``full``): hold it, or drop it (counted) when
     it is older than what was released already. A command waits at its arrival stamp and is not
-    waited for. Its arrival (if known) is heard: one more than max_wait after the last starts
-    a catch-up (the module docstring). The reading's stamp becomes its stream's watermark."""
+    waited for. Its arrival (if known) is heard (one more than max_wait after the newest: every
+    stream is waited for a while, the module docstring); its stamp becomes its stream's
+    watermark."""
     stamp = r.stamp
     _hear(o, r)
     if r.kind == COMMAND:
@@ -140,6 +141,7 @@ def push(o, waiting, r):
 
 @njit
 def _hear(o, r):
+    """Note the arrival of reading r (s; NaN: unknown), and a gap in all arrivals."""
     arrival = r.arrival
     if not math.isfinite(arrival):
         return
