@@ -124,3 +124,11 @@ def test_a_sensor_clock_set_back_while_ros_time_goes_on_restarts_after_enough_re
 def test_the_settings_must_be_positive_and_the_error_names_them(field, value):
     with pytest.raises(ValueError, match=field):
         EkfConfig(**{field: value})
+
+
+def test_the_pipeline_says_which_stamps_it_takes_for_the_future():
+    pipeline = Pipeline('ekf')
+    tolerance = EKF.future_tolerance
+    assert pipeline.stamped_ahead(100.0 + tolerance + 0.01, 100.0)
+    assert not pipeline.stamped_ahead(100.0 + tolerance - 0.01, 100.0)
+    assert not pipeline.stamped_ahead(100.0, math.nan)

@@ -1,6 +1,6 @@
-"""Hostile input to a running graph (issue 24, items 1, 3 and 4): one run of sim.launch (the
-simulated plant and the controller side on /clock, the EKF driving the paper trajectory) with,
-one after the other:
+"""Hostile input to a running graph (issue 24, items 1, 3 and 4): one run of the simulated plant
+on the wall clock (plant.launch sim:=true use_sim_time:=false) and controller.launch, the EKF
+driving the paper trajectory, with, one after the other:
 
 1. stamps from the future: a rogue node publishes ROGUE_FUTURE /imu/data messages over a second,
    copies of the genuine readings stamped AHEAD s after ROS time;
@@ -12,7 +12,7 @@ usable), /diagnostics says what happened within REPORT_WITHIN s (the topic, the 
 the estimate is never started over, and at the end the controller reports the goal reached
 only with the ground truth within CLOSE of the goal.
 
-A second run: readings dropped. The rogue publishes STALE copies stamped a second in the past
+A second run, of sim.launch (on /clock): readings dropped. The rogue publishes STALE copies stamped a second in the past
 within a second: the stamp order drops them (older than what it released), more than a second's
 worth of readings, so the EKF reports its estimate lost (ERROR), and the controller, told so on
 /diagnostics, ends the run as 'done: estimate_lost', never 'done: goal_reached'.
@@ -62,8 +62,9 @@ def run(tmp_path_factory):
     with Graph(tmp) as g:
         probe_topics = ['/robot_pose_ekf:odom']
         g.processes.append(probe.start('record', [tmp / 'poses.jsonl', *probe_topics], g.env, tmp / 'poses.log'))
-        launch = g.launch('sim.launch', {}, 'launch.log')
-        g.status_after(0.0, 'running', 120.0, alive=[launch])
+        plant = g.launch('plant.launch', {'sim': True, 'use_sim_time': False}, 'plant.log')
+        launch = g.launch('controller.launch', {'sim': False}, 'launch.log')
+        g.status_after(0.0, 'running', 120.0, alive=[plant, launch])
         time.sleep(2.0)
         future = rogue(g, 'future', ROGUE_FUTURE, 1.0, AHEAD)
         time.sleep(2.0)
@@ -75,7 +76,7 @@ def run(tmp_path_factory):
         resumed = time.time()
         time.sleep(2.0)
         flood = rogue(g, 'flood', FLOOD, 1.0, 0.0)
-        done = g.status_after(0.0, 'done', 120.0, alive=[launch])
+        done = g.status_after(0.0, 'done', 120.0, alive=[plant, launch])
         time.sleep(1.5)
         output = launch.output()
     return {'out': g.out, 'poses': tmp / 'poses.jsonl', 'future': future, 'stopped': stopped,
@@ -117,6 +118,10 @@ def test_stamps_from_the_future_are_rejected_counted_and_reported_with_their_pub
     assert 'starting the estimate over' not in run['output']
     est = probe.statuses(run['out'], ESTIMATE_STATUS)[-1]
     assert est['values']['clock_resets'] == '0' and 'rejected/clock/jumped_back' not in est['values']
+    offsets = [s for s in probe.statuses(run['out'], f'{EKF}: clock offset') if start <= s['wall'] <= start + 5.0]
+    assert offsets and all(s['level'] < ERROR for s in offsets), offsets[-1]     # a forged stamp is no clock
+    statuses = [r['data'] for r in probe.records(run['out'], '/robot_controller/status')]
+    assert not [s for s in statuses if 'clock' in s], statuses
     e = errors(run, start, start + 2.0)
     print(f'future: estimate within {1000 * e[:, 1].max():.1f} mm of the truth')
     assert len(e) > 50 and e[:, 1].max() <= CLOSE

@@ -66,6 +66,7 @@ class Pipeline:
         its sensor streams' threads fall out of step."""
         none, nowhere = records.readings(0), np.zeros(0, np.int64)
         step.feed(self.settings, self.state.copy(), none, nowhere, 0, self._out)
+        self.stamped_ahead(0.0, 0.0)
         if self.ordering is not None:
             scratch = Ordering(self.config.reorder_wait)
             step.feed_ordered(self.settings, self.state.copy(), scratch.order, scratch.waiting, none, nowhere, 0,
@@ -105,6 +106,11 @@ class Pipeline:
         """Forget the readings the stamp order holds and order afresh (a clock that jumped back)."""
         if self.ordering is not None:
             self.ordering = Ordering(self.config.reorder_wait)
+
+    def stamped_ahead(self, stamp: float, arrival: float) -> bool:
+        """Whether a reading stamped ``stamp`` that arrived at ``arrival`` (s, ROS time) is one the
+        pipeline rejects as from the future (step.from_future)."""
+        return bool(step.stamped_ahead_of(self.settings, stamp, arrival))
 
     def _buffer(self, n: int) -> np.ndarray:
         """Room for the estimates of n readings (and of those the order holds)."""

@@ -117,10 +117,16 @@ def from_future(s, st, r):
     (a publisher with a wrong clock or a forged stamp); such a reading is counted (reason
     'future', under its kind) and must not be used: it would look newer than everything after
     it. A reading of unknown arrival (NaN), a command and a mount are never from the future."""
-    if r.kind >= COMMAND or not r.stamp - r.arrival > s.future_tolerance:
+    if r.kind >= COMMAND or not stamped_ahead(s, r.stamp, r.arrival):
         return False
     st.rejected[INPUT_SOURCE[r.kind], FUTURE] += 1
     return True
+
+
+@njit
+def stamped_ahead(s, stamp, arrival):
+    """Whether a stamp (s) is more than s.future_tolerance ahead of its arrival (s; NaN: never)."""
+    return stamp - arrival > s.future_tolerance
 
 
 @njit
@@ -379,6 +385,12 @@ def predict_to(settings, state, t):
     elif t > st.t:
         model.predict(s, st.x[:s.n], st.P[:s.n, :s.n], t - st.t, st.command)
         st.t = t
+
+
+@njit
+def stamped_ahead_of(settings, stamp, arrival):
+    """``stamped_ahead`` for callers outside compiled code."""
+    return stamped_ahead(settings[0], stamp, arrival)
 
 
 @njit

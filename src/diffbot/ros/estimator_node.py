@@ -243,7 +243,7 @@ class EstimatorNode:
             return self._reject('joint_states', exc)
         monitor.reading(now, float(r['stamp']), (float(r['left']), float(r['right'])), changing=self._moving,
                         publisher=_publisher(msg))
-        self.clock_offset.reading(now, float(r['stamp']))
+        self._clock_reading(now, float(r['stamp']))
         self._take(now, float(r['stamp']))
 
     def _imu(self, now: float, msg: rospy.AnyMsg) -> None:
@@ -255,7 +255,7 @@ class EstimatorNode:
             monitor.rejected(exc.reason, now)
             return self._reject('imu', exc)
         verdict = monitor.reading(now, float(r['stamp']), values, ranged=values[:3], publisher=_publisher(msg))
-        self.clock_offset.reading(now, float(r['stamp']))
+        self._clock_reading(now, float(r['stamp']))
         if verdict == FROZEN:          # stale values, orientation included: not fused
             count = self._count('imu/frozen')
             rospy.logwarn_throttle(5.0, f'{self.name}: the IMU repeats the same reading: not fused '
@@ -275,8 +275,15 @@ class EstimatorNode:
             monitor.rejected(exc.reason, now)
             return self._reject(kind, exc)
         monitor.reading(now, float(r['stamp']), publisher=_publisher(msg))
-        self.clock_offset.reading(now, float(r['stamp']))
+        self._clock_reading(now, float(r['stamp']))
         self._take(now, float(r['stamp']))
+
+    def _clock_reading(self, now: float, stamp: float) -> None:
+        """A reading's stamp (s) and arrival (s) to the clock-offset measurement, unless the
+        pipeline rejects the reading as stamped in the future: a forged stamp says nothing of
+        the robot's clock (a robot clock that far ahead shows as those rejections instead)."""
+        if not self.pipeline.stamped_ahead(stamp, now):
+            self.clock_offset.reading(now, stamp)
 
     def _mount_from_tf(self, imu_frame: str) -> None:
         """The IMU's mount from TF (base_link -> the IMU's frame), looked up until it is found; it
