@@ -106,6 +106,7 @@ def test_a_reading_older_than_what_was_released_is_dropped_and_counted():
     push(order, IMU, 0.5)
     push(order, WHEELS, 0.9)
     assert order.dropped == 3 and len(order) == 0
+    assert order.dropped_from == {'wheels': 2, 'imu': 1}
     assert order.first_dropped == 0.5                        # where the lost readings begin
 
 

@@ -12,9 +12,10 @@ usable), /diagnostics says what happened within REPORT_WITHIN s (the topic, the 
 the estimate is never started over, and at the end the controller reports the goal reached
 only with the ground truth within CLOSE of the goal.
 
-A second run, of sim.launch (on /clock): readings dropped. The rogue publishes STALE copies stamped a second in the past
-within a second: the stamp order drops them (older than what it released), more than a second's
-worth of readings, so the EKF reports its estimate lost (ERROR), and the controller, told so on
+A second run, of sim.launch (on /clock): readings dropped. Rogues publish STALE copies of the
+IMU's and of the encoders' readings stamped a second in the past, within a second: the stamp
+order drops them (older than what it released), more than a second's worth of each sensor's
+readings, so the EKF reports its estimate lost (ERROR), and the controller, told so on
 /diagnostics, ends the run as 'done: estimate_lost', never 'done: goal_reached'.
 """
 import json
@@ -47,13 +48,18 @@ POSE_TIMEOUT = 0.5           # s, config/ros.yaml controller.pose_timeout
 WARN, ERROR = 1, 2
 
 
-def rogue(g, name, count, duration, ahead):
-    """Run the rogue IMU publisher to its end; its first and last publication (wall time)."""
-    out = g.tmp / f'{name}.json'
-    p = probe.start('rogue_imu', [out, count, duration, ahead], g.env, g.tmp / f'{name}.log')
-    g.processes.append(p)
-    probe.wait_for(lambda: out.exists() and json.loads(out.read_text()), 60.0, f'the rogue ({name})', alive=[p])
-    return json.loads(out.read_text())
+def rogue(g, name, count, duration, ahead, topics=('/imu/data',)):
+    """Run a rogue publisher of each of ``topics`` at once, to their end; the first one's first
+    and last publication (wall time)."""
+    outs = []
+    for topic in topics:
+        out = g.tmp / f'{name}{topic.replace("/", "_")}.json'
+        p = probe.start('rogue', [topic, out, count, duration, ahead], g.env, g.tmp / f'{name}{topic.replace("/", "_")}.log')
+        g.processes.append(p)
+        outs.append((out, p))
+    for out, p in outs:
+        probe.wait_for(lambda: out.exists() and json.loads(out.read_text()), 60.0, f'the rogue ({name})', alive=[p])
+    return json.loads(outs[0][0].read_text())
 
 
 @pytest.fixture(scope='module')
@@ -189,7 +195,7 @@ def test_an_estimate_that_dropped_a_second_of_readings_is_reported_lost_and_neve
         launch = g.launch('sim.launch', {}, 'launch.log')
         g.status_after(0.0, 'running', 120.0, alive=[launch])
         time.sleep(2.0)
-        stale = rogue(g, 'stale', STALE, 1.0, -1.0)
+        stale = rogue(g, 'stale', STALE, 1.0, -1.0, topics=('/imu/data', '/joint_states'))
         done = g.status_after(0.0, 'done', 120.0, alive=[launch])
         output = launch.output()
     report = first_report(g.out, ESTIMATE_STATUS, stale['first'], ERROR, 'lost')

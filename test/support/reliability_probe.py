@@ -16,9 +16,10 @@ as processes of the graph under test, and the readers of what they wrote.
       (stamp - CLOCK_START), and clipping the angular velocity to +-CLIP rad/s in
       [CLIP_FROM, CLIP_TO).
 
-  python reliability_probe.py rogue_imu OUT COUNT DURATION AHEAD
-      A second /imu/data publisher (node /rogue_imu): once the estimator is connected and a
-      genuine /imu/data message has come, publishes COUNT copies of the newest genuine one
+  python reliability_probe.py rogue TOPIC OUT COUNT DURATION AHEAD
+      A second publisher of TOPIC (/imu/data: node /rogue_imu; /joint_states: node
+      /rogue_joint_states): once the estimator is connected and a genuine message of
+      TOPIC has come, publishes COUNT copies of the newest genuine one
       (plausible values) evenly over DURATION s (as fast as it can where that is faster than it
       can), each stamped AHEAD s after its ROS time of publication, then writes the wall times
       of its first and last publication and the count to OUT (JSON).
@@ -258,20 +259,21 @@ def _spin(duration: float, omega: float) -> None:
         time.sleep(0.05)
 
 
-def _rogue_imu(out: str, count: int, duration: float, ahead: float) -> None:
+def _rogue(topic: str, out: str, count: int, duration: float, ahead: float) -> None:
     import rospy
-    from sensor_msgs.msg import Imu
+    from sensor_msgs.msg import Imu, JointState
 
-    rospy.init_node('rogue_imu', disable_signals=True)
+    name, data_class = {'/imu/data': ('imu', Imu), '/joint_states': ('joint_states', JointState)}[topic]
+    rospy.init_node(f'rogue_{name}', disable_signals=True)
     own = rospy.get_name()
     newest = {}
 
-    def on_imu(msg):
+    def on_message(msg):
         if msg._connection_header.get('callerid') != own:
             newest['msg'] = msg
 
-    rospy.Subscriber('/imu/data', Imu, on_imu, queue_size=10)
-    pub = rospy.Publisher('/imu/data', Imu, queue_size=count)
+    rospy.Subscriber(topic, data_class, on_message, queue_size=10)
+    pub = rospy.Publisher(topic, data_class, queue_size=count)
     while pub.get_num_connections() < 1 or 'msg' not in newest:
         time.sleep(0.02)
     time.sleep(0.5)                      # the connection's first messages are not lost
@@ -298,8 +300,8 @@ if __name__ == '__main__':
         _load(rest[0], *map(float, rest[1:4]))
     elif mode == 'relay':
         _relay(*map(float, rest[:6]))
-    elif mode == 'rogue_imu':
-        _rogue_imu(rest[0], int(rest[1]), float(rest[2]), float(rest[3]))
+    elif mode == 'rogue':
+        _rogue(rest[0], rest[1], int(rest[2]), float(rest[3]), float(rest[4]))
     elif mode == 'spin':
         _spin(*map(float, rest[:2]))
     else:

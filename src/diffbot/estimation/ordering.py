@@ -56,6 +56,7 @@ ORDER = np.dtype([
     ('count', np.int64),                        # readings waiting now (rows 0 .. count - 1)
     ('dropped', np.int64),                      # readings dropped: older than one released
     ('first_dropped', np.float64),              # s, the oldest stamp dropped
+    ('dropped_from', np.int64, _STREAMS),       # readings dropped, by stream
     ('heard', np.float64),                      # s, the newest arrival (ROS time of receipt)
     ('heard_from', np.float64, _STREAMS),       # s, each stream's newest arrival
     ('resumed', np.float64),                    # s, the arrival that ended the last gap of all
@@ -87,6 +88,12 @@ class Ordering:
     def dropped(self) -> int:
         """Readings that came after newer ones had been released (counted, not fed)."""
         return int(self.order[0]['dropped'])
+
+    @property
+    def dropped_from(self) -> dict:
+        """The readings dropped so, by stream (records.KINDS names; streams with none left out)."""
+        counts = self.order[0]['dropped_from'].tolist()
+        return {SENSOR_KINDS[k]: n for k, n in enumerate(counts) if n}
 
     @property
     def first_dropped(self) -> float:
@@ -132,6 +139,7 @@ def push(o, waiting, r):
         return
     if stamp < o.released:
         o.dropped += 1
+        o.dropped_from[r.kind] += 1
         o.first_dropped = min(o.first_dropped, stamp)
     else:
         _insert(o, waiting, r, stamp, r.kind)

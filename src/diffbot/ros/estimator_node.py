@@ -43,7 +43,7 @@ sent them), and the estimate its own status: degraded (WARN) while a fused senso
 the filter going on with the others and the commands while its covariance grows, ERROR with
 none; WARN for STOPPED_REPORT s after this process did not run (stopped, starved); WARN from
 LOST_WARN readings dropped out of order in LOST_WINDOW s, ERROR (lost, key ``estimate_lost``
-true, which the controller reads) from a second's worth. They are published on /diagnostics every
+true, which the controller reads) once every fused sensor lost a second's worth. They are published on /diagnostics every
 ``diagnostics.period`` s of wall time and at once on a change of level. IMU readings found
 frozen (the same values again and again) are not fused (counted as rejected ``imu/frozen``);
 readings at the sensor's range (clipped) are reported and left to the filter's gate, which
@@ -152,7 +152,7 @@ class EstimatorNode:
         self._newest = -math.inf                 # newest sensor stamp taken, s
         self._heard = -math.inf                  # newest arrival (ROS time of receipt), s
         self._stopped: Optional[tuple] = None    # (wall time it ended, s it lasted): the last pause of this process
-        self._lost = deque()                     # (wall time, readings dropped out of order) in the last LOST_WINDOW
+        self._lost = deque()                     # (wall time, stream, readings dropped out of order) in the last LOST_WINDOW
         self._latest: Optional[Estimate] = None  # newest estimate published, for the diagnostics
         self._moving = False                     # the last command asks the wheels to turn
         self._reporter = threading.Thread(target=self._report, name='diagnostics', daemon=True)
@@ -389,6 +389,7 @@ class EstimatorNode:
         self._drain()
         with self._feed_lock:
             counts = dict(self.pipeline.rejections)
+            counts.update({f'{OUT_OF_ORDER}/{kind}': n for kind, n in self.pipeline.ordering.dropped_from.items()})
         self._drain()
         return counts
 
@@ -447,13 +448,17 @@ class EstimatorNode:
             now = rospy.get_time()
             counts = self._pipeline_rejections()
             for key, total in counts.items():
+                if key.startswith(OUT_OF_ORDER + '/'):         # by stream: the drops of the window
+                    kind = key.rsplit('/', 1)[1]
+                    if total > synced[key]:
+                        self._lost.append((wall, REJECTION_STREAMS.get(kind, kind), total - synced[key]))
+                    synced[key] = total
+                    continue
                 prefix = key.split('/', 1)[0]
                 stream = REJECTION_STREAMS.get(prefix, prefix)
                 if total > synced[key]:
                     if stream in self.monitors:
                         self.monitors[stream].rejected(key, now, total - synced[key])
-                    if key == OUT_OF_ORDER:
-                        self._lost.append((wall, total - synced[key]))
                     if key.endswith('/future'):
                         rospy.logwarn_throttle(5.0, f'{self.name}: {total} {stream} readings stamped more than '
                                                     f'{self.pipeline.config.ekf.future_tolerance:g} s ahead '
@@ -467,19 +472,23 @@ class EstimatorNode:
             except rospy.ROSException:
                 return
 
-    def _continuity(self, estimate: Health, wall: float, per_second: float) -> Health:
+    def _continuity(self, estimate: Health, wall: float, per_second: dict) -> Health:
         """The estimate's health made worse by readings lost out of order in the last
-        LOST_WINDOW s (degraded, WARN, from LOST_WARN; lost, ERROR, from a second of the fused
-        sensors' readings, ``per_second``, Hz: their rates, a flood counted at half its max_rate)
-        and by a pause of this process that ended in the last
-        STOPPED_REPORT s (WARN). wall: time.monotonic()."""
-        lost = sum(n for _, n in self._lost)
+        LOST_WINDOW s (degraded, WARN, from LOST_WARN; lost, ERROR, once every fused sensor lost a
+        second of its readings, ``per_second``: its rate by stream, Hz, a flood counted at half
+        its max_rate; one sensor's loss is a dropout, as when it is silent) and by a pause of
+        this process that ended in the last STOPPED_REPORT s (WARN). wall: time.monotonic()."""
+        by_stream: Counter = Counter()
+        for _, stream, n in self._lost:
+            by_stream[stream] += n
+        lost = sum(by_stream.values())
         problems = []
-        is_lost = lost >= max(per_second, LOST_WARN)
+        is_lost = bool(per_second) and all(by_stream[s] >= max(rate, 1.0) for s, rate in per_second.items())
         if is_lost:
+            each = ', '.join(f'{s} {by_stream[s]}' for s in per_second)
             problems.append((Level.ERROR, f'lost: {lost} readings dropped out of order in the last '
-                                          f'{LOST_WINDOW:g} s, more than a second of them; the '
-                                          f'estimate is not usable'))
+                                          f'{LOST_WINDOW:g} s ({each}), more than a second of every '
+                                          f'sensor\'s; the estimate is not usable'))
         elif lost >= LOST_WARN:
             problems.append((Level.WARN, f'degraded: {lost} readings dropped out of order in the last '
                                          f'{LOST_WINDOW:g} s'))
@@ -518,7 +527,7 @@ class EstimatorNode:
         if OUT_OF_ORDER in rejections:
             extra.append(('first_out_of_order_stamp', f'{self.pipeline.ordering.first_dropped:.3f}'))
         estimate = estimator_health('estimate', {s: inputs[s] for s in self.fused}, self._latest, extra)
-        nominal = sum(min(self.monitors[s].rate(now), self.monitors[s].config.max_rate / 2.0) for s in self.fused)
+        nominal = {s: min(self.monitors[s].rate(now), self.monitors[s].config.max_rate / 2.0) for s in self.fused}
         estimate = self._continuity(estimate, wall, nominal)
         clocks = [clock] if clock is not None else [self.clock_offset.health(now)]
         return [estimate] + list(inputs.values()) + clocks
