@@ -106,6 +106,7 @@ def test_a_reading_older_than_what_was_released_is_dropped_and_counted():
     push(order, IMU, 0.5)
     push(order, WHEELS, 0.9)
     assert order.dropped == 3 and len(order) == 0
+    assert order.dropped_from == {'wheels': 2, 'imu': 1}
     assert order.first_dropped == 0.5                        # where the lost readings begin
 
 
@@ -149,3 +150,67 @@ def test_interleave_waits_for_a_silent_topic_at_most_the_recorder_lag():
 def test_interleave_passes_mounts_at_their_place():
     items = [(WHEELS, 1.0), (MOUNT, 1.005), (IMU, 1.001), (WHEELS, 1.01)]
     assert interleaved(items) == [0, 1, 2, 3]
+
+
+def backlog(arrival_known: bool, clock_lags: bool = False):
+    """Encoders (100 Hz) and IMU (250 Hz) arriving as stamped until 1 s, then a 3 s pause of
+    the receiving process: afterwards the IMU's thread reads its whole backlog before the
+    encoders' thread reads theirs (all at 4 s; with ``clock_lags``, a simulated clock not yet
+    caught up: still 1 s). The order's release; what it dropped."""
+    order = Ordering(max_wait=0.1)
+    live = [(0.01 * k, WHEELS) for k in range(1, 101)] + [(0.004 * k + 0.0005, IMU) for k in range(1, 250)]
+    late = ([(0.004 * k + 0.0005, IMU) for k in range(250, 1000)]
+            + [(0.01 * k, WHEELS) for k in range(101, 401)])
+    out = []
+    resumed = 1.0 if clock_lags else 4.0
+    for i, (stamp, kind) in enumerate(sorted(live) + late):
+        r = reading(kind, stamp)
+        r['arrival'] = (stamp if stamp < 1.0 else resumed + 1e-5 * i) if arrival_known else math.nan
+        assert order.push(r) is None
+        while (released := order.release()) is not None:
+            out.append(float(released[0]['left']))
+    return out + flush(order), order.dropped
+
+
+def test_the_backlog_of_a_paused_process_is_merged_in_stamp_order_not_dropped():
+    released, dropped = backlog(arrival_known=True)
+    assert dropped == 0
+    assert len(released) == 400 + 999
+    assert released == sorted(released)
+
+
+def test_without_arrival_times_the_backlog_read_one_stream_first_is_dropped():
+    """What the catch-up prevents: the encoders' backlog looks older than the IMU's already
+    released (this is the stamp order without arrival times, as before)."""
+    _, dropped = backlog(arrival_known=False)
+    assert dropped > 250
+
+
+def test_the_backlog_is_merged_also_while_a_simulated_clock_has_not_caught_up():
+    """Under use_sim_time the node's ROS clock, read right after the pause, may not have moved
+    yet: the arrivals show no gap, and the streams heard from are waited for."""
+    released, dropped = backlog(arrival_known=True, clock_lags=True)
+    assert dropped == 0 and released == sorted(released)
+
+
+def test_a_second_publisher_stamped_ahead_holds_up_nothing_and_drops_nothing():
+    """A rogue IMU reading stamped 2 s ahead (within the estimators' future_tolerance) among
+    live streams: the genuine readings go on in stamp order, the rogue one waits for its turn;
+    without arrival times the encoders looked silent and 2 s of readings were dropped."""
+    for arrival_known in (True, False):
+        order = Ordering(max_wait=0.1)
+        stream = sorted([(0.01 * k, WHEELS) for k in range(1, 400)] + [(0.004 * k + 0.0005, IMU) for k in range(1, 1000)])
+        out = []
+        for i, (stamp, kind) in enumerate(stream):
+            pushed = [(stamp, kind)] + ([(stamp + 2.0, IMU)] if i == 300 else [])
+            for s, k in pushed:
+                r = reading(k, s)
+                r['arrival'] = stamp if arrival_known else math.nan
+                order.push(r)
+                while (released := order.release()) is not None:
+                    out.append(float(released[0]['left']))
+        out += flush(order)
+        if arrival_known:
+            assert order.dropped == 0 and len(out) == len(stream) + 1 and out == sorted(out)
+        else:
+            assert order.dropped > 400

@@ -36,10 +36,14 @@ lock free; one that finds it taken leaves its message to the holder, which looks
 again after letting go.
 
 Health (diffbot.diagnostics, configuration /diffbot/diagnostics): every input topic has a
-monitor (rate, age, delay, rejections; the IMU also frozen and clipped readings, the encoders
-frozen while a motion is commanded), and the estimate its own status: degraded (WARN) while a
-fused sensor is unusable, the filter going on with the others and the commands while its
-covariance grows, ERROR with none. They are published on /diagnostics every
+monitor (rate, age, delay, rejections; a flood above its max_rate; its publishers, two at once
+named; the IMU also frozen and clipped readings, the encoders frozen while a motion is
+commanded; readings the pipeline rejected as stamped in the future, with the publisher that
+sent them), and the estimate its own status: degraded (WARN) while a fused sensor is unusable,
+the filter going on with the others and the commands while its covariance grows, ERROR with
+none; WARN for STOPPED_REPORT s after this process did not run (stopped, starved); WARN from
+LOST_WARN readings dropped out of order in LOST_WINDOW s, ERROR (lost, key ``estimate_lost``
+true, which the controller reads) once every fused sensor lost a second's worth. They are published on /diagnostics every
 ``diagnostics.period`` s of wall time and at once on a change of level. IMU readings found
 frozen (the same values again and again) are not fused (counted as rejected ``imu/frozen``);
 readings at the sensor's range (clipped) are reported and left to the filter's gate, which
@@ -88,6 +92,10 @@ DEFER_AT_MOST = 32             # messages left in the inbox for a later one to r
 HEALTH_PERIOD = 0.25           # s of wall time between health evaluations (published when due: a change of level within this)
 MOVING = 1e-3                  # m/s or rad/s: a command above this should make the wheels turn
 OUT_OF_ORDER = 'order/out_of_order'
+STOPPED_AFTER = 1.0            # s of wall time the health thread overslept by: the process was stopped or starved
+STOPPED_REPORT = 5.0           # s of wall time a pause of the process is reported (WARN) after it ended
+LOST_WINDOW = 2.0              # s of wall time over which readings dropped out of order are counted
+LOST_WARN = 25                 # readings dropped out of order in the window that make the estimate degraded (WARN)
 
 #: Which input stream a rejection key (``prefix/reason``) of the pipeline or its filter is about.
 REJECTION_STREAMS = {'wheels': 'joint_states', 'encoders': 'joint_states', 'imu': 'imu',
@@ -143,6 +151,9 @@ class EstimatorNode:
         self.published = 0                       # estimates published
         self.resets = 0                          # clock jumps back handled
         self._newest = -math.inf                 # newest sensor stamp taken, s
+        self._heard = -math.inf                  # newest arrival (ROS time of receipt), s
+        self._stopped: Optional[tuple] = None    # (wall time it ended, s it lasted): the last pause of this process
+        self._lost = deque()                     # (wall time, stream, readings dropped out of order) in the last LOST_WINDOW
         self._latest: Optional[Estimate] = None  # newest estimate published, for the diagnostics
         self._moving = False                     # the last command asks the wheels to turn
         self._reporter = threading.Thread(target=self._report, name='diagnostics', daemon=True)
@@ -231,9 +242,10 @@ class EstimatorNode:
         except convert.RejectedMessage as exc:
             monitor.rejected(exc.reason, now)
             return self._reject('joint_states', exc)
-        monitor.reading(now, float(r['stamp']), (float(r['left']), float(r['right'])), changing=self._moving)
-        self.clock_offset.reading(now, float(r['stamp']))
-        self._take(float(r['stamp']))
+        monitor.reading(now, float(r['stamp']), (float(r['left']), float(r['right'])), changing=self._moving,
+                        publisher=_publisher(msg))
+        self._clock_reading(now, float(r['stamp']))
+        self._take(now, float(r['stamp']))
 
     def _imu(self, now: float, msg: rospy.AnyMsg) -> None:
         monitor = self.monitors['imu']
@@ -243,8 +255,8 @@ class EstimatorNode:
         except convert.RejectedMessage as exc:
             monitor.rejected(exc.reason, now)
             return self._reject('imu', exc)
-        verdict = monitor.reading(now, float(r['stamp']), values, ranged=values[:3])
-        self.clock_offset.reading(now, float(r['stamp']))
+        verdict = monitor.reading(now, float(r['stamp']), values, ranged=values[:3], publisher=_publisher(msg))
+        self._clock_reading(now, float(r['stamp']))
         if verdict == FROZEN:          # stale values, orientation included: not fused
             count = self._count('imu/frozen')
             rospy.logwarn_throttle(5.0, f'{self.name}: the IMU repeats the same reading: not fused '
@@ -252,7 +264,7 @@ class EstimatorNode:
             return
         if self.tf_buffer is not None:
             self._mount_from_tf(frame_id)
-        self._take(float(r['stamp']))
+        self._take(now, float(r['stamp']))
 
     def _optional(self, kind: str, now: float, msg: rospy.AnyMsg) -> None:
         """An optional sensor's message (nav_msgs/Odometry: the one type they have)."""
@@ -263,9 +275,16 @@ class EstimatorNode:
         except convert.RejectedMessage as exc:
             monitor.rejected(exc.reason, now)
             return self._reject(kind, exc)
-        monitor.reading(now, float(r['stamp']))
-        self.clock_offset.reading(now, float(r['stamp']))
-        self._take(float(r['stamp']))
+        monitor.reading(now, float(r['stamp']), publisher=_publisher(msg))
+        self._clock_reading(now, float(r['stamp']))
+        self._take(now, float(r['stamp']))
+
+    def _clock_reading(self, now: float, stamp: float) -> None:
+        """A reading's stamp (s) and arrival (s) to the clock-offset measurement, unless the
+        pipeline rejects the reading as stamped in the future: a forged stamp says nothing of
+        the robot's clock (a robot clock that far ahead shows as those rejections instead)."""
+        if not self.pipeline.stamped_ahead(stamp, now):
+            self.clock_offset.reading(now, stamp)
 
     def _mount_from_tf(self, imu_frame: str) -> None:
         """The IMU's mount from TF (base_link -> the IMU's frame), looked up until it is found; it
@@ -289,19 +308,26 @@ class EstimatorNode:
         if now <= 0.0:          # use_sim_time and no /clock yet
             return
         cmd = plant_convert.body_twist_from_twist(msg, now)
-        self.monitors['cmd_vel'].reading(now)
+        self.monitors['cmd_vel'].reading(now, publisher=_publisher(msg))
         self._moving = abs(cmd.v) > MOVING or abs(cmd.omega) > MOVING
         r = self._blank_reading()
         r['kind'], r['stamp'], r['v'], r['omega'] = records.COMMAND, now, cmd.v, cmd.omega
+        r['arrival'] = now
         self._append(r)
 
-    def _take(self, stamp: float) -> None:
-        """The sensor reading just decoded goes into the pass; a clock that jumped back starts
-        the estimate over first."""
-        if stamp < self._newest - self.clock_jump_back and rospy.get_time() < self._newest - self.clock_jump_back:
-            self._start_over(stamp)
+    def _take(self, now: float, stamp: float) -> None:
+        """The sensor reading just decoded, received at ROS time ``now`` (its arrival, s), goes
+        into the pass; a clock that jumped back starts the estimate over first: ROS time went
+        back (``now`` behind the newest arrival) and the stamps with it. A stamp far behind the
+        newest alone is no evidence (the newest may be a reading stamped in the future, which the
+        pipeline rejects)."""
+        self._reading[0]['arrival'] = now
+        jump = self.clock_jump_back
+        if now < self._heard - jump and stamp < self._newest - jump:
+            self._start_over(now, stamp)
         elif stamp > self._newest:
             self._newest = stamp
+        self._heard = max(self._heard, now)
         self._append(self._reading[0])
 
     def _append(self, r) -> None:
@@ -336,7 +362,7 @@ class EstimatorNode:
             self._latest = records.estimate_of(made[i], self.name)
             self._publish(self._latest)
 
-    def _start_over(self, stamp: float) -> None:
+    def _start_over(self, now: float, stamp: float) -> None:
         """The clock jumped back (a reading stamped well before the newest one while ROS time
         went back too; a late reading alone, a backlog after a lost link, is the stamp order's
         business): feed what the pass holds before this reading, drop what waits, order afresh;
@@ -354,6 +380,7 @@ class EstimatorNode:
         self.pipeline.restart_ordering()
         self._throttle.reset()
         self._newest = stamp
+        self._heard = now
         self._latest = None
 
     def _pipeline_rejections(self) -> dict:
@@ -363,6 +390,7 @@ class EstimatorNode:
         self._drain()
         with self._feed_lock:
             counts = dict(self.pipeline.rejections)
+            counts.update({f'{OUT_OF_ORDER}/{kind}': n for kind, n in self.pipeline.ordering.dropped_from.items()})
         self._drain()
         return counts
 
@@ -408,20 +436,74 @@ class EstimatorNode:
     def _report(self) -> None:
         """The diagnostics thread, on wall time (it goes on while a simulated clock stands)."""
         synced: Counter = Counter()
+        last = time.monotonic()
         while not rospy.is_shutdown():
             time.sleep(HEALTH_PERIOD)
+            wall = time.monotonic()
+            if wall - last > HEALTH_PERIOD + STOPPED_AFTER:
+                self._stopped = (wall, wall - last - HEALTH_PERIOD)
+                rospy.logwarn(f'{self.name}: this node did not run for {self._stopped[1]:.1f} s (its '
+                              f'process was stopped or starved); the readings that waited in its '
+                              f'sockets are read now, in stamp order')
+            last = wall
             now = rospy.get_time()
             counts = self._pipeline_rejections()
             for key, total in counts.items():
+                if key.startswith(OUT_OF_ORDER + '/'):         # by stream: the drops of the window
+                    kind = key.rsplit('/', 1)[1]
+                    if total > synced[key]:
+                        self._lost.append((wall, REJECTION_STREAMS.get(kind, kind), total - synced[key]))
+                    synced[key] = total
+                    continue
                 prefix = key.split('/', 1)[0]
                 stream = REJECTION_STREAMS.get(prefix, prefix)
-                if stream in self.monitors and total > synced[key]:
-                    self.monitors[stream].rejected(key, now, total - synced[key])
+                if total > synced[key]:
+                    if stream in self.monitors:
+                        self.monitors[stream].rejected(key, now, total - synced[key])
+                    if key.endswith('/future'):
+                        rospy.logwarn_throttle(5.0, f'{self.name}: {total} {stream} readings stamped more than '
+                                                    f'{self.pipeline.config.ekf.future_tolerance:g} s ahead '
+                                                    f'of their arrival rejected; see /diagnostics for '
+                                                    f'their publisher')
                 synced[key] = total
+            while self._lost and self._lost[0][0] < wall - LOST_WINDOW:
+                self._lost.popleft()
             try:
                 self.diagnostics.update(now, self.healths(now, counts))
             except rospy.ROSException:
                 return
+
+    def _continuity(self, estimate: Health, wall: float, per_second: dict) -> Health:
+        """The estimate's health made worse by readings lost out of order in the last
+        LOST_WINDOW s (degraded, WARN, from LOST_WARN; lost, ERROR, once every fused sensor lost a
+        second of its readings, ``per_second``: its rate by stream, Hz, a flood counted at half
+        its max_rate; one sensor's loss is a dropout, as when it is silent) and by a pause of
+        this process that ended in the last STOPPED_REPORT s (WARN). wall: time.monotonic()."""
+        by_stream: Counter = Counter()
+        for _, stream, n in self._lost:
+            by_stream[stream] += n
+        lost = sum(by_stream.values())
+        problems = []
+        is_lost = bool(per_second) and all(by_stream[s] >= max(rate, 1.0) for s, rate in per_second.items())
+        if is_lost:
+            each = ', '.join(f'{s} {by_stream[s]}' for s in per_second)
+            problems.append((Level.ERROR, f'lost: {lost} readings dropped out of order in the last '
+                                          f'{LOST_WINDOW:g} s ({each}), more than a second of every '
+                                          f'sensor\'s; the estimate is not usable'))
+        elif lost >= LOST_WARN:
+            problems.append((Level.WARN, f'degraded: {lost} readings dropped out of order in the last '
+                                         f'{LOST_WINDOW:g} s'))
+        if self._stopped is not None and wall - self._stopped[0] <= STOPPED_REPORT:
+            problems.append((Level.WARN, f'this node did not run for {self._stopped[1]:.1f} s '
+                                         f'{wall - self._stopped[0]:.1f} s ago (its process was '
+                                         f'stopped or starved); the readings that waited were read '
+                                         f'in stamp order, {lost} dropped'))
+        if not problems:
+            return estimate
+        level = max(estimate.level, *(p[0] for p in problems))
+        message = '; '.join([p[1] for p in problems] + [estimate.message])
+        values = estimate.values + (('lost_in_window', str(lost)), ('estimate_lost', str(is_lost).lower()))
+        return Health(estimate.name, level, message, values)
 
     def healths(self, now: float, rejections: dict) -> list[Health]:
         """The estimate's health first, then each input's, then the clock's (under sim time).
@@ -446,8 +528,16 @@ class EstimatorNode:
         if OUT_OF_ORDER in rejections:
             extra.append(('first_out_of_order_stamp', f'{self.pipeline.ordering.first_dropped:.3f}'))
         estimate = estimator_health('estimate', {s: inputs[s] for s in self.fused}, self._latest, extra)
+        nominal = {s: min(self.monitors[s].rate(now), self.monitors[s].config.max_rate / 2.0) for s in self.fused}
+        estimate = self._continuity(estimate, wall, nominal)
         clocks = [clock] if clock is not None else [self.clock_offset.health(now)]
         return [estimate] + list(inputs.values()) + clocks
+
+
+def _publisher(msg) -> str:
+    """The node that published msg (its connection's callerid; '' unknown)."""
+    header = getattr(msg, '_connection_header', None) or {}
+    return header.get('callerid', '')
 
 
 def main() -> None:
