@@ -132,3 +132,18 @@ def test_the_pipeline_says_which_stamps_it_takes_for_the_future():
     assert pipeline.stamped_ahead(100.0 + tolerance + 0.01, 100.0)
     assert not pipeline.stamped_ahead(100.0 + tolerance - 0.01, 100.0)
     assert not pipeline.stamped_ahead(100.0, math.nan)
+
+
+@pytest.mark.parametrize('bad_stamp', [0.0, math.nan])
+def test_unstamped_readings_are_rejected_as_such_and_hold_nothing_up(bad_stamp):
+    """A zero or NaN stamp is counted under its sensor's 'stamp' (the node's rejection window
+    WARNs on it), never taken for a reading out of order, and the others' estimates stay as
+    they were."""
+    run = drive(10.0, 2.0, arrival_offset=0.002)
+    unstamped = forged(np.full(20, bad_stamp), run['arrival'][100:120])
+    mixed = interleave(run, unstamped, every=25)
+    clean, fed = Pipeline('ekf', ordered=True), Pipeline('ekf', ordered=True)
+    expected = np.concatenate([clean.feed(run), clean.flush()])
+    got = np.concatenate([fed.feed(mixed), fed.flush()])
+    assert fed.rejections == {'imu/stamp': 20}
+    assert np.array_equal(got, expected)

@@ -59,7 +59,9 @@ def feed(settings, state, readings, index, start, out):
 @njit
 def feed_ordered(settings, state, order, waiting, readings, index, start, out, scratch):
     """As ``feed``, the readings put in stamp order first (ordering.push, release); the readings
-    the order still holds stay in ``waiting``. scratch: a READING array of one."""
+    the order still holds stay in ``waiting``. A reading stamped from the future is rejected
+    first, an unstamped one (zero, NaN) goes straight to the input checks, which reject it as
+    such: neither can hold up or be mistaken for the others. scratch: a READING array of one."""
     s, st, o = settings[0], state[0], order[0]
     n_out = 0
     for i in range(start, index.size):
@@ -67,6 +69,9 @@ def feed_ordered(settings, state, order, waiting, readings, index, start, out, s
         if r.kind == MOUNT:
             return n_out, i
         if from_future(s, st, r):                      # before the order: its stamp would hold up the rest
+            continue
+        if r.kind != COMMAND and not (math.isfinite(r.stamp) and r.stamp > 0.0):
+            n_out = step(s, st, r, out, n_out)         # unstamped: the input checks reject it (counted)
             continue
         if ordering.full(o):                           # the oldest goes early, to make room
             ordering.release_any(o, waiting, scratch)
