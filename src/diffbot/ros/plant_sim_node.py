@@ -1,7 +1,7 @@
 """The simulated plant node: diffbot.sim in place of the robot, publishing what the robot publishes.
 
 It takes what the real plant takes and publishes what the real plant publishes (the bag contract
-of diffbot.bagio), plus the ground truth:
+of diffbot.bag.contract), plus the ground truth:
   subscribes  cmd_vel            geometry_msgs/Twist, from allowed publishers only, through the
                                  command guard (diffbot.plant.supervisor, diffbot.safety)
   publishes   joint_states       sensor_msgs/JointState, left_wheel_joint / right_wheel_joint
