@@ -47,7 +47,7 @@ def _drop_stale_numba_caches() -> None:
     """Delete numba's cached machine code when a module compiled code is made from has changed.
 
     numba caches each compiled function beside its source and keys it on that one file alone, so
-    a kernel calling functions of other files (estimation.step calls estimation.kalman, which calls
+    a kernel calling functions of other files (estimation.step calls estimation.dead_reckoning, which calls
     kinematics) would go on running the old code after those files changed. A stamp of those
     modules (paths, timestamps, sizes) is kept beside the caches; when it no longer matches, the
     caches go and numba compiles afresh. With NUMBA_CACHE_DIR set, numba's caches are elsewhere
