@@ -69,3 +69,11 @@ imu_mount:                       # base_link -> imu_link rotation, rad (static-t
   yaw: 0.0
   pitch: 0.0
   roll: 3.141592653589793        # the paper's robot: IMU mounted upside down
+
+gyro_check:                      # the gyro's turns against the wheels' (a warning; fuses nothing)
+  window: 0.5                    # s compared at a time
+  min_turn_rate: 0.1             # rad/s of the wheels' turn, over a window, that counts as turning
+  min_turning: 4.0               # s of turning before a verdict
+  min_correlation: 0.8           # below, in size: the gyro does not follow the wheels; a negative one beyond: opposite
+  max_scale: 2.0                 # the gyro's turn per wheel turn beyond this factor either way is wrong
+  max_gap: 0.5                   # s; one sensor's readings further apart count nothing

@@ -7,6 +7,8 @@
                                      and which estimator broadcasts TF odom -> base_link
      ekf:=ekf|ekf_paper              the filter behind /robot_pose_ekf
      gyro_odometry:=true             also gyro odometry (/robot_pose_gyro_odometry; recorded too)
+     imu_mount:=auto|config|"Y P R"  the IMU's mount (estimators.launch): auto from the messages'
+                                     frame and TF
      controller:=lqr|lqr_paper|pid|pure_pursuit
      trajectory:=paper|straight|square|figure8|FILE.yaml
      rviz:=true                      rviz on config/diffbot.rviz
@@ -25,6 +27,7 @@
   <arg name="estimator" default="ekf"/>
   <arg name="ekf" default="ekf"/>
   <arg name="gyro_odometry" default="false"/>
+  <arg name="imu_mount" default="auto"/>
   <arg name="recorded_gyro_odometry" value="$(eval '/robot_pose_gyro_odometry' if gyro_odometry else '')"/>
   <arg name="controller" default="lqr"/>
   <arg name="trajectory" default="paper"/>
@@ -49,6 +52,7 @@
     <arg name="tf" value="$(arg estimator)"/>
     <arg name="ekf" value="$(arg ekf)"/>
     <arg name="gyro_odometry" value="$(arg gyro_odometry)"/>
+    <arg name="imu_mount" value="$(arg imu_mount)"/>
   </include>
 
   <node name="trajectory" pkg="diffbot" type="trajectory" output="screen" respawn="true"/>

@@ -11,7 +11,9 @@
                               are fused, as robot_pose_ekf's vo input); '' (the default) off
      imu:=TOPIC               sensor_msgs/Imu (REP-145)
      imu_orientation:=true    fuse the IMU's absolute yaw (the estimate's heading is then the IMU's)
-     imu_mount:=tf            base_link -> the IMU's frame from /tf_static; or "YAW PITCH ROLL" (rad)
+     imu_mount:=tf            none when the IMU's messages are in base_frame, else base_frame -> their
+                              frame from /tf_static (auto: the same); config: config/estimation.yaml's;
+                              or "YAW PITCH ROLL" (rad)
      joint_states:=false      also fuse /joint_states wheel angles (a diffbot-like robot)
      odom_frame, base_frame   the frames of the output (REP-105)
      publish_tf:=true         broadcast odom_frame -> base_frame

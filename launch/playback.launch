@@ -13,6 +13,7 @@
      estimator:=both            which estimator nodes run: ekf, dead_reckoning or both; the
                                 EKF (or the one that runs) broadcasts TF odom -> base_link
      ekf:=ekf|ekf_paper         the filter behind /robot_pose_ekf
+     imu_mount:=auto            the IMU's mount (estimators.launch: auto, config or "YAW PITCH ROLL")
      rviz:=true                 rviz on config/playback.rviz (fixed frame odom): both estimates,
                                 the ground truth, and the paths of each (odometry_path node)
      record:=true out:=FILE     rosbag record of the played topics and the estimates made here
@@ -24,6 +25,7 @@
   <arg name="rate" default="1.0"/>
   <arg name="estimator" default="both"/>
   <arg name="ekf" default="ekf"/>
+  <arg name="imu_mount" default="auto"/>
   <arg name="rviz" default="true"/>
   <arg name="rviz_config" default="$(find diffbot)/config/playback.rviz"/>
   <arg name="record" default="false"/>
@@ -41,6 +43,7 @@
     <arg name="run" value="$(arg estimator)"/>
     <arg name="tf" value="$(eval 'dead_reckoning' if estimator == 'dead_reckoning' else 'ekf')"/>
     <arg name="ekf" value="$(arg ekf)"/>
+    <arg name="imu_mount" value="$(arg imu_mount)"/>
   </include>
 
   <!-- the wheels' TF from the played /joint_states and the URDF, for the robot model -->

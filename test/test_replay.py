@@ -147,6 +147,28 @@ def test_an_imu_in_base_link_needs_no_mount_and_the_replay_says_which_it_used(tm
     assert 'IMU mount: yaw 0 pitch 0 roll 3.142 rad from config/estimation.yaml' in r.stdout, r.stdout
 
 
+def test_a_gyro_that_turns_against_the_wheels_is_a_warning_that_names_the_fix(tmp_path):
+    """The base_link bag's upright gyro through the paper robot's upside-down mount: the replay
+    warns on stderr with the mount to try (exit code 0, 1 with --strict) and metrics.json says
+    what the check found; through no mount (its messages' frame) the gyro agrees."""
+    path, _ = base_link_imu_bag(tmp_path / 'base_link_imu.bag')
+    flipped = run_cli(path, '--out', tmp_path / 'flipped', '--imu-mount', '0 0 3.141592653589793')
+    assert flipped.returncode == 0, flipped.stderr
+    warning, rejected = flipped.stderr.strip().split('\n')      # the gyro's, then the rejections it causes
+    assert warning.startswith("diffbot replay: warning: the gyro's yaw rate runs opposite to the wheels' over ")
+    assert "try --imu-mount '0 0 0'" in warning and 'gyro/gate' in rejected, flipped.stderr
+    check = json.loads((tmp_path / 'flipped' / 'metrics.json').read_text())['gyro_check']
+    assert check['verdict'] == 'opposite' and check['correlation'] < -0.99 and check['turning_s'] >= 4.0
+    strict = run_cli(path, '--out', tmp_path / 'flipped', '--force', '--strict', '--imu-mount', '0 0 3.141592653589793')
+    assert strict.returncode == 1 and strict.stderr == flipped.stderr
+    right = run_cli(path, '--out', tmp_path / 'right', '--strict')
+    assert right.returncode == 0 and right.stderr == '', right.stderr
+    check = json.loads((tmp_path / 'right' / 'metrics.json').read_text())['gyro_check']
+    assert check['verdict'] == 'agrees' and abs(check['scale'] - 1 / 1.08) < 0.02, check
+    dead = run_cli(path, '--out', tmp_path / 'dead', estimator='dead_reckoning')
+    assert 'gyro_check' not in json.loads((tmp_path / 'dead' / 'metrics.json').read_text())
+
+
 def test_truncated_bag_writes_what_could_be_read_and_exits_2(tour_bag, tmp_path):
     data = tour_bag.read_bytes()
     cut = tmp_path / 'cut.bag'

@@ -79,7 +79,7 @@ def test_ekf_launch_on_the_husky_bag_ends_within_the_reference_tolerance(tmp_pat
         finally:
             for p in reversed(processes):
                 p.stop()
-        assert 'IMU mount from TF' in ekf.output(), ekf.output()[-3000:]
+        assert 'from TF base_link -> imu_link' in ekf.output(), ekf.output()[-3000:]
         odom, n = _last_pose(out, '/robot_pose_ekf')
         assert n > 1000, f'only {n} estimates recorded'
         p = odom.pose.pose.position

@@ -13,7 +13,9 @@ Writes into the output folder:
   estimates.csv   estimator,t,x,y,theta,var_x,var_y,var_theta (one row per estimate update;
                   t in seconds on the bag's clock, theta unwrapped)
   metrics.json    per estimator: estimation metrics against ground truth when the bag has it,
-                  counts of estimates and rejected inputs (by reason, as the nodes count them)
+                  counts of estimates and rejected inputs (by reason, as the nodes count them);
+                  'gyro_check': the gyro's turns against the wheels' (estimation.gyro_check)
+                  when an estimator fuses the gyro
   trajectory.png  the estimated paths, and the ground truth when present
 """
 from __future__ import annotations
@@ -28,10 +30,11 @@ import numpy as np
 
 from diffbot.bag import BagData, Topics, read_bag
 from diffbot.bag.contract import BASE_FRAME, SENSORS
-from diffbot.estimation import EstimationConfig, Pipeline, load_estimation_config
+from diffbot.estimation import SENSORS_USED, EstimationConfig, Pipeline, load_estimation_config
+from diffbot.estimation.gyro_check import GyroVerdict, GyroWheelCheck
 from diffbot.estimation.mount import ImuMount
 from diffbot.estimation.ordering import recorder_interleave
-from diffbot.estimation.records import MOUNT, SENSOR_KINDS
+from diffbot.estimation.records import IMU, MOUNT, ODOMETRY, SENSOR_KINDS, WHEELS
 from diffbot.kinematics import RobotGeometry
 from diffbot.metrics import estimation_metrics
 from diffbot.plotting import plot_paths
@@ -76,6 +79,7 @@ class ReplayResult:
     error: Optional[str] = None       # the one-line error when the bag could not be read whole
     warning: Optional[str] = None     # readings dropped or rejected, summed up in one line
     imu_mount: str = ''               # which IMU mount the estimators used, and where it came from
+    gyro_check: Optional[GyroVerdict] = None   # the gyro against the wheels, when an estimator fuses the gyro
 
 
 def run_replay(bag: str | Path, estimators: Sequence[str], topics: Topics = Topics(),
@@ -111,8 +115,24 @@ def run_replay(bag: str | Path, estimators: Sequence[str], topics: Topics = Topi
         metrics[name] = m
     if data.rejected:
         metrics['bag_rejected'] = dict(data.rejected)
+    verdict = _gyro_check(data, pipelines, config)
+    if verdict is not None:
+        metrics['gyro_check'] = {**verdict.as_dict(), 'message': verdict.message}
     return ReplayResult(tracks, data.truth, metrics, data.error or _reading_error(bag, data, topics),
-                        _dropped(data, metrics), _mount_used(data, mount, in_base, use_bag_mount, config, imu_frame))
+                        _dropped(data, metrics), _mount_used(data, mount, in_base, use_bag_mount, config, imu_frame),
+                        verdict)
+
+
+def _gyro_check(data: BagData, pipelines: dict, config: EstimationConfig) -> Optional[GyroVerdict]:
+    """The gyro's turns against the wheels' over the bag, through the mount the estimators used;
+    None when no estimator fuses the gyro or the bag lacks the IMU or the wheels."""
+    users = [p for name, p in pipelines.items() if 'imu' in SENSORS_USED[name]]
+    kinds = data.readings['kind']
+    if not users or not np.any(kinds == IMU) or not np.any((kinds == WHEELS) | (kinds == ODOMETRY)):
+        return None
+    check = GyroWheelCheck(users[0].geometry, users[0].mount, config.gyro_check, fix="--imu-mount '{mount}'")
+    check.add(data.readings)
+    return check.verdict()
 
 
 def feeding_order(data: BagData, topics: Topics, use_bag_mount: bool) -> np.ndarray:

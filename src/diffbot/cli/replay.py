@@ -43,7 +43,8 @@ def add_parsers(sub) -> None:
     add_settings_arguments(p)
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
     p.add_argument('--strict', action='store_true',
-                   help='exit code 1 when any reading was dropped or rejected (otherwise a warning)')
+                   help='exit code 1 when any reading was dropped or rejected, or the gyro disagrees '
+                        'with the wheels (otherwise a warning)')
     p.set_defaults(func=run)
 
 
@@ -130,17 +131,18 @@ def run(args) -> int:
     if result.error:
         return _error(result.error + (f' (wrote what could be read to {out})' if wrote_any else ''))
     _print_report(result, out)
-    if result.warning:
-        print(f'diffbot replay: warning: {result.warning}', file=sys.stderr)
-        return 1 if args.strict else 0
-    return 0
+    gyro = result.gyro_check.message if result.gyro_check and result.gyro_check.problem else None
+    warnings = [w for w in (gyro, result.warning) if w]      # a wrong gyro first: it causes rejections
+    for warning in warnings:
+        print(f'diffbot replay: warning: {warning}', file=sys.stderr)
+    return 1 if warnings and args.strict else 0
 
 
 def _print_report(result, out: Path) -> None:
     print(f'IMU mount: {result.imu_mount}')
     print(f'{"estimator":<16}{"estimates":>10}{"pos RMSE m":>12}{"hdg RMSE rad":>14}{"final err m":>13}  final pose')
     for name, m in result.metrics.items():
-        if name == 'bag_rejected':
+        if name in ('bag_rejected', 'gyro_check'):
             continue
         fp = m.get('final_pose')
         pose = f'({fp["x"]:.3f}, {fp["y"]:.3f}, {fp["theta"]:.3f})' if fp else '-'

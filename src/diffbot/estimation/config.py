@@ -1,8 +1,8 @@
 """What config/estimation.yaml holds, as typed, frozen, checked dataclasses (units in each).
 
 One section per part: ``ekf`` (diffbot's filter), ``ekf_paper`` (the paper's), ``dead_reckoning``,
-``gyro_odometry``,
-``sensors`` (which quantities of each sensor are fused, and their variances), ``imu_mount``.
+``gyro_odometry``, ``sensors`` (which quantities of each sensor are fused, and their variances),
+``imu_mount``, ``gyro_check`` (the gyro against the wheels: a warning, not a part of the fusion).
 diffbot.estimation.settings turns them, with config/robot.yaml's geometry, into the record the
 compiled code reads.
 """
@@ -190,6 +190,25 @@ class MountConfig:
 
 
 @dataclass(frozen=True)
+class GyroCheckConfig:
+    """The gyro against the wheels (section ``gyro_check``; diffbot.estimation.gyro_check).
+
+    window: s over which each turn is compared. min_turn_rate: rad/s the wheels must turn at, on
+    average over a window, for it to count. min_turning: s of such windows before a verdict.
+    min_correlation: below it, in size, the gyro does not follow the wheels (a negative one
+    beyond it: opposite). max_scale: the gyro's turn per wheel turn beyond this factor either way
+    is wrong.
+    max_gap: s; readings of one sensor further apart count nothing.
+    """
+    window: float = 0.5
+    min_turn_rate: float = 0.1
+    min_turning: float = 4.0
+    min_correlation: float = 0.8
+    max_scale: float = 2.0
+    max_gap: float = 0.5
+
+
+@dataclass(frozen=True)
 class EstimationConfig:
     """Everything config/estimation.yaml holds, one section per part.
 
@@ -204,6 +223,7 @@ class EstimationConfig:
     gyro_odometry: GyroOdometryConfig = GyroOdometryConfig()
     sensors: SensorsConfig = SensorsConfig()
     imu_mount: MountConfig = MountConfig(roll=math.pi)
+    gyro_check: GyroCheckConfig = GyroCheckConfig()
 
 
 def load_estimation_config(path=None) -> EstimationConfig:

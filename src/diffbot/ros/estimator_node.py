@@ -9,9 +9,10 @@ broadcast odom -> base_link; exactly one estimator of a graph does). For another
 (launch/ekf.launch): a topic per optional sensor of the contract (diffbot.bag.contract
 OPTIONAL_SENSORS: ``~odom_topic``, a base's nav_msgs/Odometry whose twist is fused; '' off),
 ``~use_joint_states`` (bool, default true), ``~imu_orientation`` (bool: fuse the IMU's absolute
-yaw), ``~imu_mount`` ('' the configured mount, 'tf' base_link -> the IMU messages' frame from
-/tf_static, or "YAW PITCH ROLL" in radians), ``~odom_combined_topic`` (robot_pose_ekf's
-geometry_msgs/PoseWithCovarianceStamped output; '' off).
+yaw), ``~imu_mount`` ('auto', the default: none when the IMU's messages are in base_link, else
+base_link -> their frame from TF, the configured mount until it is found; 'tf' the same; 'config'
+or '' the configured mount; or "YAW PITCH ROLL" in radians), ``~odom_combined_topic``
+(robot_pose_ekf's geometry_msgs/PoseWithCovarianceStamped output; '' off).
 Subscribes: joint_states (sensor_msgs/JointState), imu (sensor_msgs/Imu) and the optional
 sensors' topics that are set, all taken as bytes (rospy.AnyMsg) and decoded by diffbot.ros.wire
 (a publisher of another type is rejected and counted, 'wrong_type'), and cmd_vel
@@ -48,6 +49,9 @@ true, which the controller reads) once every fused sensor lost a second's worth.
 frozen (the same values again and again) are not fused (counted as rejected ``imu/frozen``);
 readings at the sensor's range (clipped) are reported and left to the filter's gate, which
 rejects a rate that disagrees with the encoders (the orientation of such a reading is good).
+A node that fuses the gyro also compares its turns with the wheels' (diffbot.estimation.gyro_check,
+'gyro vs wheels', with the IMU mount in use and where it came from): a gyro that turns against
+them, or does not follow them, is WARN and a warning in the log that names the likely fix.
 Off simulated time the node also reports the offset between the clock that stamps the sensor
 readings (the robot's) and its own, from their arrival times (diffbot.clock_offset, 'clock
 offset'; under use_sim_time it reports its ROS clock instead, since every node then runs on the
@@ -78,6 +82,7 @@ from diffbot.bag.contract import OPTIONAL_SENSORS
 from diffbot.clock_offset import ClockOffsetMonitor
 from diffbot.diagnostics import FROZEN, ClockMonitor, Health, Level, SensorMonitor, estimator_health
 from diffbot.estimation import ESTIMATORS, SENSORS_USED, EstimationConfig, Pipeline, records
+from diffbot.estimation.gyro_check import GyroWheelCheck, mount_text
 from diffbot.estimation.mount import ImuMount, parse_mount
 from diffbot.estimation.throttle import PublishThrottle
 from diffbot.kinematics import RobotGeometry
@@ -101,6 +106,8 @@ LOST_WARN = 25                 # readings dropped out of order in the window tha
 REJECTION_STREAMS = {'wheels': 'joint_states', 'encoders': 'joint_states', 'imu': 'imu',
                      'gyro': 'imu', 'imu_orientation': 'imu', 'odometry': 'odometry',
                      'command': 'cmd_vel'}
+AUTO_MOUNT = ('auto', 'tf')    # ~imu_mount values: from the messages' frame and TF
+CONFIG_MOUNT = ('config', '')  # ~imu_mount values: config/estimation.yaml's
 PLANT_CHECK = 'is the plant (or the robot driver) running and the link to the robot up?'
 
 
@@ -122,17 +129,25 @@ class EstimatorNode:
             sensors = estimation.sensors
             estimation = dataclasses.replace(estimation, sensors=dataclasses.replace(
                 sensors, imu_orientation=dataclasses.replace(sensors.imu_orientation, fuse=('yaw',))))
-        self.mount_source = params.private('imu_mount', '', str)
+        self.mount_source = params.private('imu_mount', 'auto', str)
         mount = None
-        if self.mount_source not in ('', 'tf'):
+        if self.mount_source not in AUTO_MOUNT + CONFIG_MOUNT:
             mount = ImuMount(parse_mount(self.mount_source))
         diagnostics = load_config()
         self.pipeline = Pipeline(self.name, geometry, estimation, mount=mount, ordered=True)
+        self.mount_used = (f"'{mount_text(mount)}', as given" if mount is not None else
+                           f"'{mount_text(self.pipeline.mount)}' from config/estimation.yaml")
+        self.gyro_check = None                   # the gyro against the wheels, when both are fused
+        if 'imu' in SENSORS_USED[self.name] and (use_joint_states or optional.get('odometry')):
+            self.gyro_check = GyroWheelCheck(geometry, self.pipeline.mount, estimation.gyro_check,
+                                             fix=f"the estimator's ~imu_mount '{{mount}}' (ekf.launch imu_mount:=...)")
+        self._gyro_verdict = None
         self.clock_jump_back = estimation.ekf.clock_jump_back
         # ROS time, s: rospy.get_time's value, without its Time object off simulated time
         self._now = rospy.get_time if rospy.get_param('/use_sim_time', False) else time.time
         self.tf_buffer = None
-        if self.mount_source == 'tf':
+        if self.mount_source in AUTO_MOUNT:
+            self.mount_used += f' until the IMU\'s frame is known'
             self.tf_buffer = tf2_ros.Buffer()
             self._tf_listener = tf2_ros.TransformListener(self.tf_buffer)
         self.rejected: Counter = Counter()       # readings this node did not feed, by reason
@@ -263,7 +278,7 @@ class EstimatorNode:
                                         f'({count} so far); see /diagnostics')
             return
         if self.tf_buffer is not None:
-            self._mount_from_tf(frame_id)
+            self._mount_of_frame(frame_id)
         self._take(now, float(r['stamp']))
 
     def _optional(self, kind: str, now: float, msg: rospy.AnyMsg) -> None:
@@ -286,23 +301,28 @@ class EstimatorNode:
         if not self.pipeline.stamped_ahead(stamp, now):
             self.clock_offset.reading(now, stamp)
 
-    def _mount_from_tf(self, imu_frame: str) -> None:
-        """The IMU's mount from TF (base_link -> the IMU's frame), looked up until it is found; it
-        goes into the pass as a mount reading, applied from the next reading on."""
-        try:
-            tf = self.tf_buffer.lookup_transform(self.frames.base_link, imu_frame, rospy.Time(0))
-        except (tf2_ros.LookupException, tf2_ros.ConnectivityException, tf2_ros.ExtrapolationException):
-            rospy.logwarn_throttle(10.0, f'{self.name}: no transform {self.frames.base_link} -> {imu_frame} '
-                                         'yet; using the configured IMU mount')
-            return
-        q = tf.transform.rotation
+    def _mount_of_frame(self, imu_frame: str) -> None:
+        """The IMU's mount from its messages' frame: none in base_link, else TF's base_link -> that
+        frame, looked up until it is found; it goes into the pass as a mount reading, applied from
+        the next reading on."""
+        base = self.frames.base_link
+        if imu_frame.lstrip('/') == base.lstrip('/'):
+            q, self.mount_used = (0.0, 0.0, 0.0, 1.0), f"none: the IMU's messages are in {base}"
+        else:
+            try:
+                r = self.tf_buffer.lookup_transform(base, imu_frame, rospy.Time(0)).transform.rotation
+            except (tf2_ros.LookupException, tf2_ros.ConnectivityException, tf2_ros.ExtrapolationException):
+                rospy.logwarn_throttle(10.0, f'{self.name}: no transform {base} -> {imu_frame} yet; using '
+                                             f'the configured IMU mount')
+                return
+            q = (r.x, r.y, r.z, r.w)
+            self.mount_used = f"'{mount_text(ImuMount.from_quaternion(q))}' from TF {base} -> {imu_frame}"
         self._batch[self._batched] = records.BLANK_READING
         mount = self._batch[self._batched]
-        mount['kind'], mount['stamp'], mount['orientation'] = records.MOUNT, self._now(), (q.x, q.y, q.z, q.w)
+        mount['kind'], mount['stamp'], mount['orientation'] = records.MOUNT, self._now(), q
         self._batched += 1
         self.tf_buffer = None
-        rospy.loginfo(f'{self.name}: IMU mount from TF {self.frames.base_link} -> {imu_frame}: '
-                      f'{ImuMount.from_quaternion([q.x, q.y, q.z, q.w]).config}')
+        rospy.loginfo(f'{self.name}: IMU mount {self.mount_used}')
 
     def _cmd_vel(self, now: float, msg: Twist) -> None:
         if now <= 0.0:          # use_sim_time and no /clock yet
@@ -356,6 +376,8 @@ class EstimatorNode:
         """The readings of the pass through the pipeline; the estimates that are due published."""
         if not self._batched:
             return
+        if self.gyro_check is not None:
+            self.gyro_check.keep(self._batch[:self._batched])
         made = self.pipeline.feed(self._batch[:self._batched])
         self._batched = 0
         for i in self._throttle.due(made['stamp'].tolist()):
@@ -531,7 +553,23 @@ class EstimatorNode:
         nominal = {s: min(self.monitors[s].rate(now), self.monitors[s].config.max_rate / 2.0) for s in self.fused}
         estimate = self._continuity(estimate, wall, nominal)
         clocks = [clock] if clock is not None else [self.clock_offset.health(now)]
-        return [estimate] + list(inputs.values()) + clocks
+        gyro = [self._gyro_health()] if self.gyro_check is not None else []
+        return [estimate] + list(inputs.values()) + gyro + clocks
+
+    def _gyro_health(self) -> Health:
+        """The gyro against the wheels so far, through the mount the pipeline uses (WARN for a
+        problem, logged when the verdict changes), with the mount and where it came from."""
+        with self._feed_lock:
+            if self.gyro_check.mount is not self.pipeline.mount:
+                self.gyro_check.set_mount(self.pipeline.mount)
+            self.gyro_check.add_kept()
+            verdict = self.gyro_check.verdict()
+        if verdict.problem and (self._gyro_verdict is None or verdict.verdict != self._gyro_verdict.verdict):
+            rospy.logwarn(f'{self.name}: {verdict.message}')
+        self._gyro_verdict = verdict
+        values = tuple((k, str(v)) for k, v in verdict.as_dict().items()) + (('imu_mount', self.mount_used),)
+        return Health('gyro vs wheels', Level.WARN if verdict.problem else Level.OK,
+                      f'{verdict.message}; IMU mount {self.mount_used}', values)
 
 
 def _publisher(msg) -> str:
