@@ -116,6 +116,17 @@ def test_outlier_is_gated_and_counted():
     assert ekf.rejected['encoders/gate'] == 1
 
 
+def test_one_bad_quantity_is_gated_alone_and_the_good_one_is_fused():
+    partly, whole = Ekf(GEOM), Ekf(GEOM)
+    for ekf in (partly, whole):
+        ekf.update(Measurement(1.0, 'encoders', ('v_right', 'v_left'), [0.0, 0.0], 1e-4 * np.eye(2)))
+    assert partly.update(Measurement(1.01, 'encoders', ('v_right', 'v_left'), [0.0, 5.0], 1e-4 * np.eye(2)))
+    assert not whole.update(Measurement(1.01, 'encoders', ('v_right', 'v_left'), [5.0, 5.0], 1e-4 * np.eye(2)))
+    assert partly.rejected['encoders/gate'] == whole.rejected['encoders/gate'] == 1
+    assert np.trace(partly.P) < np.trace(whole.P) - 1e-5   # the good wheel's speed was fused
+    assert abs(partly.estimate().v) < 0.05                 # and the bad one's 5 m/s was not
+
+
 def test_covariance_stays_symmetric_positive_definite():
     p, _ = _run_biased('ekf')
     P = p.P

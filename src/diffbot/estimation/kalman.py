@@ -1,8 +1,9 @@
 """The Kalman filter's update, with gating: the textbook equations, compiled.
 
 ``update`` fuses a measurement z = H x + v, v ~ N(0, R), into the state x and its covariance P:
-innovation y = z - H x (angles wrapped), S = H P H^T + R, a Mahalanobis gate on y^T S^-1 y,
-K = P H^T S^-1, x <- x + K y and Joseph's form for P. ``propagate`` is the prediction's
+innovation y = z - H x (angles wrapped), S = H P H^T + R, a gate per quantity on y_i^2 / S_ii
+(the quantities beyond it left out, the others fused) and a Mahalanobis gate on y^T S^-1 y of
+what is left, K = P H^T S^-1, x <- x + K y and Joseph's form for P. ``propagate`` is the prediction's
 P <- F P F^T + Q. The small matrix products are written as loops (``mat``, ``vec``): for
 matrices of a few rows they cost less than numba's call into BLAS.
 """
@@ -15,8 +16,8 @@ import numpy as np
 from diffbot.jit import njit
 from diffbot.kinematics import wrap_angle_float
 
-#: What ``update`` returns.
-FUSED, SINGULAR, GATED, NUMERIC = range(4)
+#: What ``update`` returns: fused whole, not fused (and why), fused without the quantities gated.
+FUSED, SINGULAR, GATED, NUMERIC, PARTLY = range(5)
 
 wrap = njit(wrap_angle_float)
 
@@ -100,13 +101,17 @@ def _inverse(S):
 @njit
 def update(x, P, H, z, R, angular, gate_sigma):
     """Fuse z (m,) = H x + noise of covariance R into x (n,) and P (n, n) in place; returns
-    FUSED, or why not (SINGULAR, GATED, NUMERIC), leaving x and P as they were.
+    FUSED, PARTLY (fused without the quantities the gate left out), or why not (SINGULAR,
+    GATED, NUMERIC), leaving x and P as they were.
 
     angular (m,) marks the elements whose innovation is an angle (wrapped to (-pi, pi]).
-    gate_sigma: a measurement whose Mahalanobis distance exceeds it is GATED (0: no gate).
-    Joseph's form (I - K H) P (I - K H)^T + K R K^T is computed as P - U C U^T with U = P H^T,
-    X the computed inverse of S and C = X + X^T - X S X^T: exactly the Joseph form, in which an
-    error dX in X enters only as -dX S dX^T (second order).
+    gate_sigma (0: no gate): each quantity whose innovation exceeds gate_sigma standard
+    deviations of its own (y_i^2 > gate_sigma^2 S_ii) is left out, so one bad quantity of a
+    sensor does not throw away its good ones; what is left is GATED when its Mahalanobis
+    distance y^T S^-1 y exceeds gate_sigma (quantities that each look plausible and together do
+    not). Joseph's form (I - K H) P (I - K H)^T + K R K^T is computed as P - U C U^T with
+    U = P H^T, X the computed inverse of S and C = X + X^T - X S X^T: exactly the Joseph form, in
+    which an error dX in X enters only as -dX S dX^T (second order).
     """
     U = mat(P, H.T)                                     # n x m
     y = z - vec(H, x)
@@ -114,6 +119,26 @@ def update(x, P, H, z, R, angular, gate_sigma):
         if angular[i]:
             y[i] = wrap(y[i])
     S = mat(H, U) + R
+    if gate_sigma > 0.0:
+        keep = np.empty(y.size, np.bool_)
+        kept = 0
+        for i in range(y.size):
+            keep[i] = y[i] * y[i] <= gate_sigma * gate_sigma * S[i, i]
+            kept += keep[i]
+        if kept == 0:
+            return GATED
+        if kept < y.size:
+            Hk, Rk = H[keep], R[keep][:, keep]
+            Uk = mat(P, Hk.T)
+            outcome = _fuse(x, P, Uk, y[keep], mat(Hk, Uk) + Rk, gate_sigma)
+            return PARTLY if outcome == FUSED else outcome
+    return _fuse(x, P, U, y, S, gate_sigma)
+
+
+@njit
+def _fuse(x, P, U, y, S, gate_sigma):
+    """``update``'s fusion of the innovation y (m,) of covariance S (m, m), U = P H^T (n, m),
+    with the Mahalanobis gate."""
     invertible, X_inv = _inverse(S)
     if not invertible:
         return SINGULAR

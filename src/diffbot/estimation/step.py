@@ -341,6 +341,10 @@ def fuse(s, st, source, stamp, z, R, H, angular):
     if outcome == kalman.FUSED:
         st.updates += 1
         return True
+    if outcome == kalman.PARTLY:        # fused; the quantities left out are counted as gated
+        st.updates += 1
+        st.rejected[source, GATE] += 1
+        return True
     if outcome == kalman.SINGULAR:
         st.rejected[source, SINGULAR] += 1
     elif outcome == kalman.GATED:
