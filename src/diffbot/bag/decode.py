@@ -176,8 +176,13 @@ def _cov9(values) -> np.ndarray:
 def decode_message(kind: str, msg, bag_time: float, out, imu_frame=None) -> list:
     """One deserialised message (rosbags) of ``kind`` (a reading kind, or 'mount') into ``out``,
     a function making an empty READING row: the rows it gives (a /tf_static message gives one
-    mount per base_link -> IMU transform, others one). ValueError where a JointState lacks the
-    wheels."""
+    mount per base_link -> IMU transform, others one), each with its arrival at ``bag_time`` (the
+    recorder's receipt, as read_bag gives it). ValueError where a JointState lacks the wheels."""
+    def row():
+        r = out()
+        r['arrival'] = bag_time
+        return r
+
     message_type = MESSAGE_TYPES[kind]
     code = MOUNT if kind == 'mount' else KINDS.index(kind)
     if message_type == MSG_JOINT_STATE:
@@ -189,13 +194,13 @@ def decode_message(kind: str, msg, bag_time: float, out, imu_frame=None) -> list
             i_left, i_right = names.index(LEFT_WHEEL_JOINT), names.index(RIGHT_WHEEL_JOINT)
         except ValueError:
             raise ValueError(f'names {names} lack {LEFT_WHEEL_JOINT}/{RIGHT_WHEEL_JOINT}') from None
-        r = out()
+        r = row()
         r['kind'], r['stamp'], r['left'], r['right'] = code, _stamp(msg.header), position[i_left], position[i_right]
         return [r]
     if message_type == MSG_IMU:
         o, w = msg.orientation, msg.angular_velocity
         has_orientation = msg.orientation_covariance[0] != -1.0 and (o.x or o.y or o.z or o.w)
-        r = out()
+        r = row()
         r['kind'], r['stamp'], r['rate'] = code, _stamp(msg.header), (w.x, w.y, w.z)
         r['rate_cov'] = _cov9(msg.angular_velocity_covariance)
         if has_orientation:
@@ -203,13 +208,13 @@ def decode_message(kind: str, msg, bag_time: float, out, imu_frame=None) -> list
             r['orientation_cov'] = _cov9(msg.orientation_covariance)
         return [r]
     if message_type == MSG_TWIST:
-        r = out()
+        r = row()
         r['kind'], r['stamp'], r['v'], r['omega'] = code, bag_time, msg.linear.x, msg.angular.z
         return [r]
     if message_type == MSG_ODOMETRY:
         c = np.asarray(msg.twist.covariance, dtype=float).reshape(6, 6)
         t, p, q = msg.twist.twist, msg.pose.pose.position, msg.pose.pose.orientation
-        r = out()
+        r = row()
         r['kind'], r['stamp'], r['v'], r['omega'] = code, _stamp(msg.header), t.linear.x, t.angular.z
         r['twist_var'] = c[0, 0], c[5, 5]
         r['pose'] = p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w)
@@ -221,7 +226,7 @@ def decode_message(kind: str, msg, bag_time: float, out, imu_frame=None) -> list
         if tf.header.frame_id.lstrip('/') == BASE_FRAME and (imu_frame is None or
                                                                tf.child_frame_id.lstrip('/') == imu_frame):
             q = tf.transform.rotation
-            r = out()
+            r = row()
             r['kind'], r['stamp'], r['orientation'] = MOUNT, bag_time, (q.x, q.y, q.z, q.w)
             rows.append(r)
     return rows
