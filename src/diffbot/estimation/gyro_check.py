@@ -28,7 +28,7 @@ from typing import Optional
 import numpy as np
 
 from diffbot.estimation import records
-from diffbot.estimation.config import GyroCheckConfig
+from diffbot.estimation.config import GyroCheckConfig, MountConfig
 from diffbot.estimation.mount import ImuMount
 from diffbot.kinematics import RobotGeometry
 
@@ -62,8 +62,8 @@ class GyroVerdict:
 def flipped_mount(mount: ImuMount) -> ImuMount:
     """The mount turned half a turn about the IMU's own x axis: the gyro's yaw rate of the other
     sign for an IMU whose z axis is near the vertical (roll pi <-> roll 0)."""
-    yaw, pitch, roll = (mount.rotation * ImuMount(type(mount.config)(roll=math.pi)).rotation).as_euler('ZYX')
-    return ImuMount(type(mount.config)(*(0.0 if abs(a) < 1e-9 else float(a) for a in (yaw, pitch, roll))))
+    yaw, pitch, roll = (mount.rotation * ImuMount(MountConfig(roll=math.pi)).rotation).as_euler('ZYX')
+    return ImuMount(MountConfig(*(0.0 if abs(a) < 1e-9 else float(a) for a in (yaw, pitch, roll))))
 
 
 def mount_text(mount: ImuMount) -> str:
@@ -91,7 +91,7 @@ class GyroWheelCheck:
         self._wheels: Optional[tuple] = None        # last encoder reading: stamp, left, right
         self._odometry: Optional[float] = None      # stamp of the last odometry reading
         self._imu: Optional[float] = None           # stamp of the last IMU reading
-        self._open = None                           # the window still filling: index, sums (4,), counts (3,)
+        self._open = None                           # the window still filling: index, sums (1, 3), counts (1, 3)
         self._kept = None                           # readings kept for add_kept (records.READING), and how many
         self._kept_count = 0
         self.windows = 0                            # windows with the wheels turning
