@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import random
 import signal
 import socket
 import subprocess
@@ -17,8 +18,30 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 
+#: Ports ``free_port`` draws from start here (up to the kernel's ephemeral range).
+LOWEST_PORT = 10000
+EPHEMERAL_RANGE = Path('/proc/sys/net/ipv4/ip_local_port_range')
+
+
 def free_port(host: str = '127.0.0.1') -> int:
-    """A TCP port nobody listens on right now."""
+    """A TCP port nobody listens on right now, drawn at random below the kernel's ephemeral
+    range: a port the kernel hands out itself (bind to port 0) is one it may give the next
+    outgoing connection of any process before the caller's server binds it ("Address already
+    in use"); a port below that range it never gives away. Port 0's choice where the range
+    starts too low to draw from."""
+    try:
+        ephemeral = int(EPHEMERAL_RANGE.read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        ephemeral = 0
+    draw = random.SystemRandom()
+    for _ in range(100 if ephemeral > LOWEST_PORT + 1000 else 0):
+        port = draw.randrange(LOWEST_PORT, ephemeral)
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            try:
+                s.bind((host, port))
+            except OSError:
+                continue
+            return port
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind((host, 0))
         return s.getsockname()[1]
