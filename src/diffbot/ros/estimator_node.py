@@ -146,9 +146,9 @@ class EstimatorNode:
         # ROS time, s: rospy.get_time's value, without its Time object off simulated time
         self._now = rospy.get_time if rospy.get_param('/use_sim_time', False) else time.time
         self.tf_buffer = None
-        if self.mount_source in AUTO_MOUNT:
+        if self.mount_source in AUTO_MOUNT and 'imu' in SENSORS_USED[self.name]:
             self.mount_used += f' until the IMU\'s frame is known'
-            self.tf_buffer = tf2_ros.Buffer()
+            self.tf_buffer = tf2_ros.Buffer()       # listening until the mount is found (_mount_of_frame)
             self._tf_listener = tf2_ros.TransformListener(self.tf_buffer)
         self.rejected: Counter = Counter()       # readings this node did not feed, by reason
         self._count_lock = threading.Lock()
@@ -322,6 +322,7 @@ class EstimatorNode:
         mount['kind'], mount['stamp'], mount['orientation'] = records.MOUNT, self._now(), q
         self._batched += 1
         self.tf_buffer = None
+        self._tf_listener.unregister()              # /tf is not needed any more
         rospy.loginfo(f'{self.name}: IMU mount {self.mount_used}')
 
     def _cmd_vel(self, now: float, msg: Twist) -> None:
