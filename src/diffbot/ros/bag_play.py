@@ -24,7 +24,10 @@ from pathlib import Path
 import rosgraph
 
 POLL = 0.2                 # s of wall time between questions to the master
-CONNECT = 0.25             # s rosbag play waits after advertising each topic, for the connections
+#: s rosbag play waits after advertising each topic, for every subscriber's connection: its
+#: --wait-for-subscribers is content with one per topic (an estimator), and a recorder that
+#: connected 0.3 s later on a loaded machine lost the bag's first 13 commands.
+CONNECT = 1.0
 
 
 def subscribed(master: rosgraph.Master, topic: str) -> set:
