@@ -14,7 +14,7 @@ from diffbot.bag import BagWriter
 from diffbot.estimation import load_estimation_config
 from diffbot.estimation.mount import ImuMount
 from diffbot.replay import ESTIMATES_HEADER, RECORDER_LAG, run_replay
-from synthetic import TOUR, commands, drive, gyro_samples, wheel_angles, write_bag
+from synthetic import TOUR, commands, drive, gyro_samples, wheel_angles, write_bag, write_base_link_imu_bag
 
 ROOT = Path(__file__).resolve().parents[1]
 GYRO_NOISE = 0.002      # rad/s, the paper robot's gyro at rest
@@ -121,15 +121,7 @@ def tour_bag_path(tmp_path):
 def base_link_imu_bag(path):
     """The tour with a gyro mounted upright whose messages are in base_link, no /tf_static."""
     d = drive(TOUR, scrub=1.08)
-    received = sorted([(w.stamp, 0, w) for w in wheel_angles(d, quantise=True)] +
-                      [(s.stamp, 1, s) for s in gyro_samples(d, noise=GYRO_NOISE, upside_down=False)],
-                      key=lambda e: e[:2])
-    with BagWriter(path) as bag:
-        for t, kind, item in received:
-            if kind == 0:
-                bag.wheels(t + 0.002, item)
-            else:
-                bag.imu(t + 0.002, item, frame='base_link')
+    write_base_link_imu_bag(path, d, noise=GYRO_NOISE)
     return path, d
 
 

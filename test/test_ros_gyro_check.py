@@ -11,10 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from diffbot.bag import BagWriter
 from diffbot.ros.launcher import Process, RosLaunch
 from rosgraph_helpers import ros_graph
-from synthetic import TOUR, drive, gyro_samples, wheel_angles
+from synthetic import TOUR, drive, write_base_link_imu_bag
 
 pytestmark = pytest.mark.ros
 
@@ -23,16 +22,7 @@ STATUS = '/robot_state_estimate/ekf: gyro vs wheels'
 
 def write_upright_bag(path: Path) -> Path:
     """Two tours (about 11 s of turning): encoders at 100 Hz, an upright gyro in base_link at 250 Hz."""
-    d = drive(TOUR + TOUR, scrub=1.08, t0=1000.0)
-    events = sorted([(w.stamp, 0, w) for w in wheel_angles(d, quantise=True)] +
-                    [(s.stamp, 1, s) for s in gyro_samples(d, noise=0.002, bias=0.016, upside_down=False)],
-                    key=lambda e: e[:2])
-    with BagWriter(path) as bag:
-        for t, kind, item in events:
-            if kind == 0:
-                bag.wheels(t + 0.002, item)
-            else:
-                bag.imu(t + 0.002, item, frame='base_link')
+    write_base_link_imu_bag(path, drive(TOUR + TOUR, scrub=1.08, t0=1000.0), bias=0.016, noise=0.002)
     return path
 
 

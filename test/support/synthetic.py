@@ -126,6 +126,20 @@ def write_bag(path, d: Drive, wheels, imu, cmds, truth_rate: float = 50.0) -> No
             else:
                 v, _ = body_from_wheels(d.v_right[item], d.v_left[item], GEOM.track_width)
                 bag.odometry(bt, stamp, Pose2D(*d.truth[item]), float(v), float(d.omega[item]))
+def write_base_link_imu_bag(path, d: Drive, bias: float = 0.0, noise: float = 0.0) -> None:
+    """Quantised encoders at 100 Hz and an upright gyro at 250 Hz whose messages are in
+    base_link (no /tf_static), bag time = stamp + 2 ms."""
+    received = sorted([(w.stamp, 0, w) for w in wheel_angles(d, quantise=True)] +
+                      [(s.stamp, 1, s) for s in gyro_samples(d, bias=bias, noise=noise, upside_down=False)],
+                      key=lambda e: e[:2])
+    with BagWriter(path) as bag:
+        for t, kind, item in received:
+            if kind == 0:
+                bag.wheels(t + 0.002, item)
+            else:
+                bag.imu(t + 0.002, item, frame='base_link')
+
+
 def _mount_message(bag, roll):
     from rosbags.typesys import get_types_from_msg
     if 'tf2_msgs/msg/TFMessage' not in bag.store.types:

@@ -89,8 +89,7 @@ class GyroWheelCheck:
         self._max_speed = geometry.max_wheel_speed
         self.set_mount(mount)
         self._wheels: Optional[tuple] = None        # last encoder reading: stamp, left, right
-        self._odometry: Optional[float] = None      # stamp of the last odometry reading
-        self._imu: Optional[float] = None           # stamp of the last IMU reading
+        self._last: dict = {}                       # reading kind -> stamp of its last reading (odometry, IMU)
         self._open = None                           # the window still filling: index, sums (1, 3), counts (1, 3)
         self._kept = None                           # readings kept for add_kept (records.READING), and how many
         self._kept_count = 0
@@ -109,9 +108,10 @@ class GyroWheelCheck:
         gap above the config's max_gap, a wheel step faster than the geometry's max_wheel_speed
         (a glitch) and a value that is not finite count nothing."""
         kind = readings['kind']
+        odometry, imu = readings[kind == records.ODOMETRY], readings[kind == records.IMU]
         parts = [self._wheel_turns(readings[kind == records.WHEELS]),
-                 self._odometry_turns(readings[kind == records.ODOMETRY]),
-                 self._gyro_turns(readings[kind == records.IMU])]
+                 self._rate_turns(records.ODOMETRY, odometry, odometry['omega']),
+                 self._rate_turns(records.IMU, imu, imu['rate'] @ self._yaw_row)]
         index = np.concatenate([p[0] for p in parts])
         if not index.size:
             return
@@ -155,24 +155,16 @@ class GyroWheelCheck:
         dtheta[fast] = math.nan
         return self._windowed(t, dtheta)
 
-    def _odometry_turns(self, rows: np.ndarray):
-        rows = rows[np.argsort(rows['stamp'], kind='stable')]
-        t, omega = rows['stamp'], rows['omega']
-        if self._odometry is not None:
-            t = np.concatenate([[self._odometry], t])
-            omega = np.concatenate([[math.nan], omega])
+    def _rate_turns(self, kind: int, rows: np.ndarray, rate: np.ndarray):
+        """The turns of a sensor that gives a yaw rate (rad/s, one per row): each rate held until
+        the next reading of its kind (the last one of the previous batch's included)."""
+        order = np.argsort(rows['stamp'], kind='stable')
+        t, rate = rows['stamp'][order], rate[order]
+        last = self._last.get(kind)
+        if last is not None:
+            t, rate = np.concatenate([[last], t]), np.concatenate([[math.nan], rate])
         if t.size:
-            self._odometry = t[-1]
-        return self._windowed(t, omega[1:] * np.diff(t))
-
-    def _gyro_turns(self, rows: np.ndarray):
-        rows = rows[np.argsort(rows['stamp'], kind='stable')]
-        t, rate = rows['stamp'], rows['rate'] @ self._yaw_row
-        if self._imu is not None:
-            t = np.concatenate([[self._imu], t])
-            rate = np.concatenate([[math.nan], rate])
-        if t.size:
-            self._imu = t[-1]
+            self._last[kind] = t[-1]
         return self._windowed(t, rate[1:] * np.diff(t))
 
     def _windowed(self, t: np.ndarray, turn: np.ndarray):
